@@ -30,7 +30,7 @@ _ID = r"[A-Za-z_$][\w$]*"
 _HEAD = re.compile(r"[ \t\f\v]*(&|" + _ID + ")")
 _WORD = re.compile(r"[ \t]*(" + _ID + ")")
 _STR = re.compile(r'"[^"\r\n]*"')
-_CODE_WITH_STR = re.compile(r'(?:[^;"\r\n]|"[^"\r\n]*")*')
+_CODE_WITH_STR = re.compile(r'[^;"\r\n]*(?:"[^"\r\n]*"[^;"\r\n]*)*')   # unrolled: one step per run
 _LVALUE = re.compile(
     r"[ \t]*(" + _ID + r")[ \t]*(?:\[([^\]]*)\])?((?:[ \t]*\.[ \t]*" + _ID + r"(?:[ \t]*\[[^\]]*\])?)*)[ \t]*=(?!=)[ \t]*"
 )
@@ -49,6 +49,11 @@ _DEFFCT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]*\[[^\]]*\])?[ \t]+(" + _ID +
 _DEFDAT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]+(PUBLIC))?[ \t]*\Z", re.I)
 _THEN = re.compile(r".*\bTHEN[ \t]*\Z", re.I | re.S)
 _WS = re.compile(r"[ \t\f\v]*\Z")
+_BRACE = re.compile(r"[{}]")
+
+
+def _blank(m: re.Match) -> str:
+    return " " * len(m.group())
 
 MOTIONS = frozenset(
     "PTP LIN CIRC PTP_REL LIN_REL CIRC_REL SPTP SLIN SCIRC SPL SPTP_REL SLIN_REL SCIRC_REL".split()
@@ -346,28 +351,25 @@ class _Parser:
         return doc
 
     def check_braces(self, li, code):
-        scan = _STR.sub(lambda m: " " * len(m.group()), code) if '"' in code else code
-        if scan.count("{") == scan.count("}") and scan.find("}") > scan.find("{") or "{" not in scan and "}" not in scan:
-            depth = 0
-            ok = True
-            for ch in scan:
-                if ch == "{":
-                    depth += 1
-                elif ch == "}":
-                    depth -= 1
-                    if depth < 0:
-                        ok = False
-                        break
-            if ok and depth == 0:
+        scan = _STR.sub(_blank, code) if '"' in code else code
+        n_open = scan.count("{")
+        if n_open == scan.count("}"):
+            if n_open == 1 and scan.find("}") > scan.find("{"):
                 return
-        depth = 0
+            depth = 0
+            for m in _BRACE.finditer(scan):
+                depth += 1 if m.group() == "{" else -1
+                if depth < 0:
+                    break
+            else:
+                return
         opens = []
-        for i, ch in enumerate(scan):
-            if ch == "{":
-                opens.append(i)
-            elif ch == "}":
-                if not opens:
-                    self.err(li, i, "expected a statement, found '}' without '{'")
+        for m in _BRACE.finditer(scan):
+            if m.group() == "{":
+                opens.append(m.start())
+            elif not opens:
+                self.err(li, m.start(), "expected a statement, found '}' without '{'")
+            else:
                 opens.pop()
         end = len(scan.rstrip())
         self.err(li, end, f"expected '}}' to close the aggregate opened at column {opens[-1] + 1}")
