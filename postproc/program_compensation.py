@@ -22,7 +22,8 @@ from kinematics.ik import TURN_UNREACHABLE, ik, status_turn
 
 from .compensation import compensate_axes, compensate_cartesian, pose_warnings, reason_text
 from .errors import InputError
-from .krl.targets import set_xyz_many
+from .krl.gcpause import paused_gc
+from .krl.targets import frames_of, set_xyz_many
 
 __all__ = ["TargetReport", "compensate_program", "ProgramCompensation"]
 
@@ -83,10 +84,6 @@ def _frame_definition_error(reason: str | None) -> bool:
     return reason is not None and (" not defined in " in reason or "unknown: no $config.dat given" in reason)
 
 
-def _use_label(t) -> str:
-    return f"{t.motion}@{t.motion_line}" if t.motion else "unused"
-
-
 def _branches(targets, axes_status) -> tuple[np.ndarray, np.ndarray]:
     """Status and Turn to solve each use with (−1 where the controller would choose).
 
@@ -124,6 +121,11 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
         A TOOL_NO/BASE_NO that ``$config.dat`` does not define (or no ``$config.dat`` where
         one is needed); an unreachable target unless ``allow_skip``.
     """
+    with paused_gc():   # one report per literal and many small lists, no cycles
+        return _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse)
+
+
+def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> ProgramCompensation:
     targets = program.targets
     # a frame number the configuration does not define is an input error, not a skip
     for t in targets:
@@ -141,18 +143,26 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
     first_use: dict = {}
     branch_of: dict = {}   # decl -> {status: motion label} of its Cartesian uses
     motions_of: dict = {}  # decl -> motions of all its uses
+    status_l = status.tolist()
     for i, t in enumerate(targets):
         key = t.decl or f"{t.file}:{t.name}:{t.line}:{t.col}"
+        label = f"{t.motion}@{t.motion_line}" if t.motion else "unused"
         rep = reports.get(key)
         if rep is None:
-            rep = TargetReport(t.name, t.file, t.line, t.kind, [], t.tool, t.base)
-            reports[key] = rep
+            rep = reports[key] = TargetReport(t.name, t.file, t.line, t.kind, [label], t.tool, t.base)
             first_use[key] = i
-        rep.uses.append(_use_label(t))
-        motions_of.setdefault(key, []).append(t.motion)
-        if t.compensable and t.kind in _CARTESIAN:
-            branch_of.setdefault(key, {}).setdefault(int(status[i]), _use_label(t))
-        if not t.compensable:
+            motions_of[key] = [t.motion]
+        else:
+            rep.uses.append(label)
+            motions_of[key].append(t.motion)
+        if t.compensable:
+            if t.kind in _CARTESIAN:
+                b = branch_of.get(key)
+                if b is None:
+                    branch_of[key] = {status_l[i]: label}
+                elif status_l[i] not in b:
+                    b[status_l[i]] = label
+        else:
             msg = f"not compensable: {t.reason}"
             if msg not in rep.warnings:
                 rep.warnings.append(msg)
@@ -178,7 +188,7 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
         ts = [targets[first_use[k]] for k in ks]
         tool = ts[0].tool_matrix
         root_from_base = _root_from_base(ts)
-        frames = np.stack([t.frame() for t in ts])
+        frames = frames_of(ts)
         poses = root_from_base @ frame_to_matrix(frames)
         uses = [first_use[k] for k in ks]
         # the controller reads T on PTP only; a LIN/CIRC/spline end point follows from its
@@ -214,36 +224,44 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
         outside = model.region.outside(np.where(np.isfinite(res.axes_rad), res.axes_rad, 0.0)).any(axis=1)
         near = pose_warnings(robot, res.axes_rad)
         new_base = inverse(root_from_base) @ res.command
-        ok = res.ok
-        edit_targets, edit_xyz = [], []
+        ok = res.ok.tolist()
+        xyz_all = new_base[:, :3, 3]
+        originals = frames[:, :3].tolist()
+        results = xyz_all.tolist()
+        corrections = np.linalg.norm(xyz_all - frames[:, :3], axis=1).tolist()
+        errors = res.error_mm.tolist()
+        mses = res.mse_mm2.tolist() if with_mse else [None] * len(ts)
+        tool_warning = f"tool {tool_label} differs from the model's tool" if tool_off else None
+        outside = outside.tolist()
+        edit_targets, edit_rows = [], []
         for j, (k, t) in enumerate(zip(ks, ts)):
             rep = reports[k]
-            rep.original = frames[j, :3].tolist()
+            rep.original = originals[j]
             if not ok[j]:
                 why = reason_text(res.reason[j]) if res.reason[j] != 0 else "compensation did not converge"
                 rep.warnings.append(why if why.startswith("unreachable") else f"unreachable: {why}")
                 unreachable.append(rep)
                 continue
-            xyz = new_base[j, :3, 3]
             edit_targets.append(t)
-            edit_xyz.append(xyz)
+            edit_rows.append(j)
             if new_turn[j] >= 0 and t.turn is not None and new_turn[j] != t.turn:
                 t.set_status_turn(t=int(new_turn[j]))
                 flipped = [f"A{i + 1}" for i in range(6) if (int(new_turn[j]) ^ int(t.turn)) >> i & 1]
                 rep.warnings.append(f"T rewritten {t.turn} -> {int(new_turn[j])}: the compensated pose moves "
                                     f"{', '.join(flipped)} across 0 (the programmed Turn would hit the axis limit)")
             rep.compensated = True
-            rep.result = xyz.tolist()
-            rep.correction_mm = float(np.linalg.norm(xyz - np.asarray(rep.original)))
-            rep.predicted_error_mm = res.error_mm[j].tolist()
-            rep.predicted_mse_mm2 = float(res.mse_mm2[j]) if with_mse else None
-            if tool_off:
-                rep.warnings.append(f"tool {tool_label} differs from the model's tool")
+            rep.result = results[j]
+            rep.correction_mm = corrections[j]
+            rep.predicted_error_mm = errors[j]
+            rep.predicted_mse_mm2 = mses[j]
+            if tool_warning:
+                rep.warnings.append(tool_warning)
             if outside[j]:
                 rep.warnings.append("outside the fitted region")
-            rep.warnings.extend(near[j])
+            if near[j]:
+                rep.warnings.extend(near[j])
         if edit_targets:
-            set_xyz_many(edit_targets, np.stack(edit_xyz))
+            set_xyz_many(edit_targets, xyz_all[edit_rows])
 
     # ---------------------------------------------------------------- axis targets
     groups = {}
@@ -301,11 +319,11 @@ def _root_from_base(ts) -> np.ndarray:
     out = np.empty((len(ts), 4, 4))
     cache: dict = {}
     for i, t in enumerate(ts):
-        root = t.robroot_matrix
-        root = np.eye(4) if root is None else np.asarray(getattr(root, "matrix", root), dtype=float)
-        key = (t.base, id(t.base_matrix), root.tobytes())
+        key = (t.base, id(t.base_matrix), id(t.robroot_matrix))
         m = cache.get(key)
         if m is None:
+            root = t.robroot_matrix
+            root = np.eye(4) if root is None else np.asarray(getattr(root, "matrix", root), dtype=float)
             m = cache[key] = inverse(root) @ t.base_matrix
         out[i] = m
     return out

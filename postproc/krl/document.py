@@ -15,13 +15,13 @@ Errors are :class:`~postproc.krl.errors.KrlSyntaxError` located ``file:line:col`
 
 from __future__ import annotations
 
-import gc
 import re
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from .aggregate import Aggregate, Field, parse_aggregate
 from .errors import KrlSyntaxError
+from .gcpause import paused_gc
 from .numbers import NUMBER_RE, BINHEX_RE, format_int_like, format_like, parse_int
 
 __all__ = ["parse", "Document", "Stmt", "Block", "Routine", "DataEntry", "ValueRef", "TokenRef"]
@@ -218,21 +218,27 @@ class Document:
 
     def _stage(self, ref: TokenRef, new_text: str) -> None:
         """Record an edit of one token without rebuilding its line yet."""
-        orig = self.original_line(ref.li)
-        if orig[ref.start:ref.end] != ref.text:
-            raise ValueError(f"{self.name}:{ref.li + 1}:{ref.start + 1}: token {ref.text!r} not found")
+        li, start, end = ref.li, ref.start, ref.end
+        orig = self._orig.get(li)
+        if orig is None:
+            orig = self.lines[li]
+        if orig[start:end] != ref.text:
+            raise ValueError(f"{self.name}:{li + 1}:{start + 1}: token {ref.text!r} not found")
         if "\n" in new_text or "\r" in new_text:
             raise ValueError("a token cannot contain a line break")
         new_text.encode("latin-1")
-        edits = self._edits.setdefault(ref.li, {})
-        for s, (e, _) in edits.items():
-            if s != ref.start and s < ref.end and ref.start < e:
-                raise ValueError(f"{self.name}:{ref.li + 1}:{ref.start + 1}: overlapping edit")
-        self._orig.setdefault(ref.li, orig)
-        if new_text == ref.text:
-            edits.pop(ref.start, None)
+        edits = self._edits.get(li)
+        if edits is None:
+            edits = self._edits[li] = {}
+            self._orig[li] = orig
         else:
-            edits[ref.start] = (ref.end, new_text)
+            for s, (e, _) in edits.items():
+                if s != start and s < end and start < e:
+                    raise ValueError(f"{self.name}:{li + 1}:{start + 1}: overlapping edit")
+        if new_text == ref.text:
+            edits.pop(start, None)
+        else:
+            edits[start] = (end, new_text)
 
     def _rebuild(self, li: int) -> None:
         """Line ``li`` from its original text and its staged edits."""
@@ -263,13 +269,17 @@ class Document:
     def set_numbers(self, refs, values) -> list[str]:
         """Rewrite many REAL tokens at once (each line is rebuilt once); returns the spellings."""
         texts = []
+        number = NUMBER_RE.fullmatch
+        stage = self._stage
+        lines = set()
         for ref, value in zip(refs, values):
-            if not NUMBER_RE.fullmatch(ref.text):
+            if not number(ref.text):
                 raise ValueError(f"{self.name}:{ref.li + 1}:{ref.start + 1}: {ref.text!r} is not a number")
             text = format_like(value, ref.text)
-            self._stage(ref, text)
+            stage(ref, text)
             texts.append(text)
-        for li in {ref.li for ref in refs}:
+            lines.add(ref.li)
+        for li in lines:
             self._rebuild(li)
         return texts
 
@@ -651,11 +661,6 @@ def parse(data: bytes, name: str) -> Document:
     if isinstance(data, str):
         raise TypeError("krl.parse takes bytes (read the file in binary mode)")
     data = bytes(data)
-    enabled = gc.isenabled()
-    gc.disable()   # one object per statement and no cycles: the collector only costs time here
-    try:
+    with paused_gc():   # one object per statement and no cycles: the collector only costs time here
         lines = [b.decode("latin-1") for b in data.splitlines(True)]
         return _Parser(name, lines).run()
-    finally:
-        if enabled:
-            gc.enable()

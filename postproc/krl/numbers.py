@@ -46,22 +46,17 @@ def parse_int(text: str) -> int:
     return int(t)
 
 
-def _sig_digits(int_part: str, frac: str) -> int:
-    digits = (int_part + frac).lstrip("0")
-    return len(digits) if digits else 1
-
-
 def format_like(value: float, original: str, min_decimals: int = MIN_DECIMALS) -> str:
     """``value`` spelled in the style of the number token ``original`` (see module doc)."""
     value = float(value)
-    if not math.isfinite(value):
+    if value - value != 0.0:      # inf or nan
         raise ValueError(f"cannot write non-finite value {value!r}")
     m = _PARTS.match(original.strip())
     if not m or original.strip().startswith("'"):
         raise ValueError(f"not a KRL REAL spelling: {original!r}")
     sign, ip, dot, frac, e, esign, edigits = m.groups()
-    frac = frac or ""
     if e:
+        frac = frac or ""
         # exponent spelling: enough mantissa digits for 1e-4 absolute resolution
         exp = int(math.floor(math.log10(abs(value)))) if value != 0 else 0
         d = max(len(frac), min(15, exp + min_decimals))
@@ -73,15 +68,18 @@ def format_like(value: float, original: str, min_decimals: int = MIN_DECIMALS) -
     elif not dot and value == int(value) and abs(value) < 1e15:
         s = str(int(value))
     else:
-        d0 = len(frac)
-        d = max(d0, min_decimals)
-        if _sig_digits(ip, frac) <= 9:
-            n_int = len(str(int(abs(value)))) if abs(value) >= 1 else 0
-            d = max(min_decimals, min(d, 9 - n_int))
+        d = len(frac) if frac else 0
+        if d < min_decimals:
+            d = min_decimals
+        if len((ip + frac).lstrip("0") if frac else ip.lstrip("0")) <= 9:
+            a = abs(value)
+            cap = 9 - (len(str(int(a))) if a >= 1 else 0)
+            if cap < d:
+                d = cap if cap > min_decimals else min_decimals
         s = f"{value:.{d}f}"
-    if s.startswith("-") and float(s) == 0.0:
+    if s[0] == "-" and float(s) == 0.0:
         s = s[1:]
-    if sign == "+" and not s.startswith("-"):
+    if sign == "+" and s[0] != "-":
         s = "+" + s
     return s
 

@@ -49,7 +49,6 @@ Matrices are 4×4 in mm (``kinematics.frames``): ``tool_matrix`` is TCP in flang
 
 from __future__ import annotations
 
-import gc
 import re
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -61,8 +60,9 @@ from kinematics.frames import compose, frame_to_matrix, inverse
 from .aggregate import _NUMSTART, AXIS_FIELDS, POS_FIELDS, Aggregate, parse_aggregate, value_kind
 from .document import Block, Document, Routine, Stmt, TokenRef, ValueRef
 from .errors import KrlSyntaxError
+from .gcpause import paused_gc
 
-__all__ = ["Target", "FrameRef", "resolve_targets", "set_xyz_many", "POSITION_TYPES"]
+__all__ = ["Target", "FrameRef", "resolve_targets", "frames_of", "set_xyz_many", "POSITION_TYPES"]
 
 POSITION_TYPES = frozenset({"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"})
 _CART = frozenset({"E6POS", "POS", "FRAME"})
@@ -84,6 +84,9 @@ _DO_CALL = re.compile(r"\bDO[ \t]+(" + _ID + r")[ \t]*\(", re.I)
 _CALLS = re.compile(r"(" + _ID + r")[ \t]*\(")
 _MODE = re.compile(r":\s*(IN|OUT)\b", re.I)
 _STATE_VARS = frozenset({"$TOOL", "$BASE", "FDAT_ACT", "$IPO_MODE"})
+_NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?"
+_XYZ = re.compile(r"\{[ \t]*(?:" + _ID + r"[ \t]*:(?!:)[ \t]*)?[Xx][ \t]+(" + _NUM + r")[ \t]*,[ \t]*[Yy][ \t]+("
+                  + _NUM + r")[ \t]*,[ \t]*[Zz][ \t]+(" + _NUM + r")[ \t]*[,}]")
 _FDAT_RX = re.compile(r"\{\s*TOOL_NO\s+(\d+)\s*,\s*BASE_NO\s+(\d+)\s*(?:,\s*IPO_FRAME\s+(#\w+)\s*)?[,}]", re.I)
 
 
@@ -185,12 +188,16 @@ class Target:
     _agg: Aggregate | None = field(default=None, repr=False)
     _li: int = field(default=-1, repr=False)
     _refs: dict | None = field(default=None, repr=False)
+    _edited: dict | None = field(default=None, repr=False)   # values written before ``values`` was read
 
     @property
     def values(self) -> dict:
         """Numeric fields (upper-case names) as floats; S and T included."""
         if self._values is None:
             self._values = {} if self._agg is None else self._agg.numbers()
+            if self._edited:
+                self._values.update(self._edited)
+                self._edited = None
         return self._values
 
     @property
@@ -1063,19 +1070,46 @@ class _Resolver:
                 i += 1
 
 
+def frames_of(targets) -> np.ndarray:
+    """``[X, Y, Z, A, B, C]`` (mm, deg) of many Cartesian targets, (N, 6): ``Target.frame`` of each."""
+    rows = [[(t._agg.texts if t._values is None and t._edited is None else t.values)[k] for k in POS_FIELDS]
+            for t in targets]
+    try:
+        return np.array(rows, dtype=float).reshape(len(rows), 6)
+    except ValueError:      # a 'B..'/'H..' spelling: the per-target path reads it
+        return np.array([t.frame() for t in targets], dtype=float).reshape(len(rows), 6)
+
+
 def set_xyz_many(targets, xyz_mm: np.ndarray) -> None:
     """Rewrite X, Y, Z of many Cartesian targets (N, 3) with one rebuild per edited line."""
     by_doc: dict = {}
-    for t, v in zip(targets, np.asarray(xyz_mm, dtype=float)):
-        if t.doc is None:
+    rows = np.asarray(xyz_mm, dtype=float).reshape(-1, 3).tolist()
+    if len(rows) != len(targets):
+        raise ValueError(f"{len(targets)} targets but {len(rows)} rows of X, Y, Z")
+    xyz_match = _XYZ.match
+    for t, (x, y, z) in zip(targets, rows):
+        doc = t.doc
+        if doc is None:
             raise ValueError(f"{t.name}: not a literal target")
-        refs = [t._ref(k) for k in "XYZ"]
-        if any(r is None for r in refs):
-            raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
-        entry = by_doc.setdefault(id(t.doc), (t.doc, [], []))
+        li = t._li
+        m = xyz_match(doc.original_line(li), t._agg.start) if t._agg is not None and t._refs is None else None
+        if m is not None:    # the controller's field order: X, Y, Z first (one match for the three)
+            refs = [TokenRef(li, m.start(g), m.end(g), m.group(g)) for g in (1, 2, 3)]
+        else:
+            refs = [t._ref(k) for k in "XYZ"]
+            if any(r is None for r in refs):
+                raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
+        entry = by_doc.get(id(doc))
+        if entry is None:
+            entry = by_doc[id(doc)] = (doc, [], [])
         entry[1].extend(refs)
-        entry[2].extend(v.tolist())
-        t.values.update(zip("XYZ", v.tolist()))
+        entry[2].extend((x, y, z))
+        if t._values is not None:
+            t._values.update(X=x, Y=y, Z=z)
+        elif t._edited is not None:
+            t._edited.update(X=x, Y=y, Z=z)
+        else:
+            t._edited = {"X": x, "Y": y, "Z": z}
     for doc, refs, vals in by_doc.values():
         doc.set_numbers(refs, vals)
 
@@ -1102,10 +1136,5 @@ def resolve_targets(src: Document, dat: Document | None = None, config: Document
     """
     if src.kind != "src":
         raise KrlSyntaxError(src.name, 1, 1, "expected a .src program (DEF ... END)")
-    enabled = gc.isenabled()
-    gc.disable()   # many small objects, no cycles: the collector only costs time here
-    try:
+    with paused_gc():   # many small objects, no cycles: the collector only costs time here
         return _Resolver(src, dat, config, machine).resolve()
-    finally:
-        if enabled:
-            gc.enable()
