@@ -219,14 +219,14 @@ class Aggregate:
             p = self.prefix.upper()
             return p if p in ("E6POS", "POS", "FRAME", "E6AXIS", "AXIS") else None
         names = self.texts.keys()
-        if any(n in names for n in POS_FIELDS):
-            if any(n in names for n in AXIS_FIELDS):
+        if not names.isdisjoint(POS_FIELDS):
+            if not names.isdisjoint(AXIS_FIELDS):
                 return None
-            if any(n in names for n in EXT_FIELDS):
+            if not names.isdisjoint(EXT_FIELDS):
                 return "E6POS"
             return "POS" if ("S" in names or "T" in names) else "FRAME"
-        if any(n in names for n in AXIS_FIELDS):
-            return "E6AXIS" if any(n in names for n in EXT_FIELDS) else "AXIS"
+        if not names.isdisjoint(AXIS_FIELDS):
+            return "E6AXIS" if not names.isdisjoint(EXT_FIELDS) else "AXIS"
         return None
 
     def __repr__(self):
@@ -237,6 +237,8 @@ _VAL = r"""(?:[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?(?![\w.])|'[BbHh] ?[0-9A-
 _FNAME = r"[A-Za-z_$][\w$]*(?:\[\])?"
 _FLAT_OK = re.compile(r"\{(?:[ \t]*([A-Za-z_$][\w$]*)[ \t]*:(?!:))?[ \t]*" + _FNAME + r"[ \t]*" + _VAL
                       + r"(?:[ \t]*,[ \t]*" + _FNAME + r"[ \t]*" + _VAL + r")*[ \t]*\}")
+_NUMPAIR = r"[ \t]*[A-Za-z_$][\w$]*[ \t]+[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?[ \t]*"
+_NUMERIC_FLAT = re.compile(r"\{(?:[ \t]*([A-Za-z_$][\w$]*)[ \t]*:(?!:))?(?:" + _NUMPAIR + r",)*" + _NUMPAIR + r"\}")
 _PAIR = re.compile(r"(" + _FNAME + r")[ \t]*('[BbHh] ?[0-9A-Fa-f]*'|\"[^\"]*\"|[^\s,]+)")
 
 
@@ -315,6 +317,15 @@ def parse_aggregate(line: str, start: int, file: str = "<krl>", lineno: int = 1)
     KrlSyntaxError
         At the position where a field, a value, ``,`` or ``}`` was expected.
     """
+    m = _NUMERIC_FLAT.match(line, start)
+    if m:   # every value a number (positions, as the controller writes them): plain splits
+        prefix = m.group(1)
+        i = line.index(":", start) + 1 if prefix else start + 1
+        seg = line[i:m.end() - 1]
+        pairs = [part.split() for part in seg.split(",")]
+        texts = dict(pairs) if seg.upper() == seg else {n.upper(): v for n, v in pairs}
+        if len(texts) == len(pairs):
+            return Aggregate(prefix, texts, start, m.end(), line, None, (file, lineno))
     m = _FLAT_OK.match(line, start)
     if m:
         prefix = m.group(1)

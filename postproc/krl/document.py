@@ -22,7 +22,7 @@ from typing import NamedTuple
 from .aggregate import Aggregate, Field, parse_aggregate
 from .errors import KrlSyntaxError
 from .gcpause import paused_gc
-from .numbers import NUMBER_RE, BINHEX_RE, format_int_like, format_like, parse_int
+from .numbers import NUMBER_RE, BINHEX_RE, format_int_like, format_many, parse_int
 
 __all__ = ["parse", "Document", "Stmt", "Block", "Routine", "DataEntry", "ValueRef", "TokenRef"]
 
@@ -268,19 +268,44 @@ class Document:
 
     def set_numbers(self, refs, values) -> list[str]:
         """Rewrite many REAL tokens at once (each line is rebuilt once); returns the spellings."""
-        texts = []
+        refs = list(refs)
         number = NUMBER_RE.fullmatch
-        stage = self._stage
-        lines = set()
-        for ref, value in zip(refs, values):
+        for ref in refs:
             if not number(ref.text):
                 raise ValueError(f"{self.name}:{ref.li + 1}:{ref.start + 1}: {ref.text!r} is not a number")
-            text = format_like(value, ref.text)
-            stage(ref, text)
-            texts.append(text)
-            lines.add(ref.li)
-        for li in lines:
-            self._rebuild(li)
+        texts = format_many(values, [ref.text for ref in refs])
+        by_line: dict = {}
+        for ref, text in zip(refs, texts):
+            items = by_line.get(ref.li)
+            if items is None:
+                by_line[ref.li] = [(ref, text)]
+            else:
+                items.append((ref, text))
+        lines, edits_of, orig_of = self.lines, self._edits, self._orig
+        for li, items in by_line.items():
+            if li not in edits_of and _increasing(items):
+                # first edit of this line (the usual case): build it in one pass
+                orig = lines[li]
+                out, pos, edits = [], 0, {}
+                for ref, text in items:
+                    if orig[ref.start:ref.end] != ref.text:
+                        raise ValueError(f"{self.name}:{li + 1}:{ref.start + 1}: token {ref.text!r} not found")
+                    out.append(orig[pos:ref.start])
+                    out.append(text)
+                    pos = ref.end
+                    if text != ref.text:
+                        edits[ref.start] = (ref.end, text)
+                if edits:
+                    out.append(orig[pos:])
+                    new = "".join(out)
+                    new.encode("latin-1")     # numbers are ASCII; kept as the one-token path checks
+                    lines[li] = new
+                    edits_of[li] = edits
+                    orig_of[li] = orig
+            else:
+                for ref, text in items:
+                    self._stage(ref, text)
+                self._rebuild(li)
         return texts
 
     def set_int(self, ref: TokenRef, value: int) -> str:
@@ -296,6 +321,16 @@ class Document:
 
 
 # ============================================================================ parser
+
+
+def _increasing(items) -> bool:
+    """Token spans in increasing, non-overlapping order on their line."""
+    end = -1
+    for ref, _ in items:
+        if ref.start < end or ref.end < ref.start:
+            return False
+        end = ref.end
+    return True
 
 
 def _eof_pos(lines: list[str]) -> tuple[int, int]:

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?")
 BINHEX_RE = re.compile(r"'[BbHh] ?[0-9A-Fa-f]*'")
 _PARTS = re.compile(r"([+-]?)(\d*)(?:(\.)(\d*))?(?:([Ee])([+-]?)(\d+))?\Z")
@@ -82,6 +84,51 @@ def format_like(value: float, original: str, min_decimals: int = MIN_DECIMALS) -
     if sign == "+" and s[0] != "-":
         s = "+" + s
     return s
+
+
+_FIXED = re.compile(r"-?(?:\d+\.\d*|\.\d+)\Z")
+
+
+def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str]:
+    """:func:`format_like` of many values at once (the same spellings).
+
+    Fixed-point originals (the controller's spelling) are handled together: their decimals
+    from string lengths, the integer digits of the new values with numpy, and one ``%``
+    formatting per distinct decimals count; other spellings go through :func:`format_like`.
+    """
+    vals = np.asarray(values, dtype=float).reshape(-1)
+    if len(vals) != len(originals):
+        raise ValueError(f"{len(vals)} values for {len(originals)} spellings")
+    out: list = [None] * len(vals)
+    fast, dec, capped = [], [], []
+    fixed = _FIXED.match
+    for i, o in enumerate(originals):
+        if fixed(o):
+            s = o.lstrip("-0.")
+            fast.append(i)
+            dec.append(len(o) - o.index(".") - 1)
+            capped.append(len(s) - ("." in s) <= 9)
+        else:
+            out[i] = format_like(vals[i], o, min_decimals)
+    if not fast:
+        return out
+    v = vals[fast]
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"cannot write non-finite value {v[~np.isfinite(v)][0]!r}")
+    whole = np.floor(np.abs(v))
+    with np.errstate(divide="ignore"):
+        nint = np.where(whole >= 1, np.floor(np.log10(np.maximum(whole, 1.0))) + 1, 0.0)
+    nint -= (nint > 0) & (10.0 ** (nint - 1) > whole)       # log10 rounded up at 10^k - tiny
+    nint += (nint > 0) & (10.0 ** nint <= whole)
+    d = np.maximum(np.asarray(dec), min_decimals)
+    d = np.where(capped, np.maximum(min_decimals, np.minimum(d, 9 - nint)), d).astype(int)
+    fast = np.asarray(fast)
+    for dv in np.unique(d).tolist():
+        sel = np.flatnonzero(d == dv)
+        texts = (("%." + str(dv) + "f|") * len(sel) % tuple(v[sel].tolist())).split("|")
+        for i, s in zip(fast[sel].tolist(), texts):
+            out[i] = s[1:] if s[0] == "-" and float(s) == 0.0 else s
+    return out
 
 
 def format_int_like(value: int, original: str) -> str:

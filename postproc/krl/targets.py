@@ -84,6 +84,8 @@ _DO_CALL = re.compile(r"\bDO[ \t]+(" + _ID + r")[ \t]*\(", re.I)
 _CALLS = re.compile(r"(" + _ID + r")[ \t]*\(")
 _MODE = re.compile(r":\s*(IN|OUT)\b", re.I)
 _STATE_VARS = frozenset({"$TOOL", "$BASE", "FDAT_ACT", "$IPO_MODE"})
+_SPLINE_MOTIONS = frozenset({"SPTP", "SLIN", "SCIRC", "SPL", "SPTP_REL", "SLIN_REL", "SCIRC_REL"})
+_CIRC_MOTIONS = frozenset({"CIRC", "SCIRC", "CIRC_REL", "SCIRC_REL"})
 _NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?"
 _XYZ = re.compile(r"\{[ \t]*(?:" + _ID + r"[ \t]*:(?!:)[ \t]*)?[Xx][ \t]+(" + _NUM + r")[ \t]*,[ \t]*[Yy][ \t]+("
                   + _NUM + r")[ \t]*,[ \t]*[Zz][ \t]+(" + _NUM + r")[ \t]*[,}]")
@@ -324,22 +326,27 @@ class _Mod(NamedTuple):
         return f"{lhs} assigned at run time (line {st.line})"
 
 
+_SPLIT_RX: dict = {}
+
+
 def _split_top(text: str, sep: str, start: int = 0) -> list[tuple[int, str]]:
     """Split ``text`` at ``sep`` outside (), [], {} and strings; (offset, part) pairs."""
-    out, depth, last, i, n = [], 0, 0, 0, len(text)
-    while i < n:
-        ch = text[i]
+    if sep not in text:
+        return [(start, text)]
+    rx = _SPLIT_RX.get(sep)
+    if rx is None:
+        rx = _SPLIT_RX[sep] = re.compile(r'[()\[\]{}]|"[^"]*(?:"|\Z)|' + re.escape(sep))
+    out, depth, last = [], 0, 0
+    for m in rx.finditer(text):      # only brackets, strings and separators are visited
+        ch = m.group()[0]
         if ch in "([{":
             depth += 1
         elif ch in ")]}":
             depth -= 1
-        elif ch == '"':
-            j = text.find('"', i + 1)
-            i = n if j < 0 else j
         elif ch == sep and depth == 0:
+            i = m.start()
             out.append((start + last, text[last:i]))
             last = i + 1
-        i += 1
     out.append((start + last, text[last:]))
     return out
 
@@ -492,11 +499,11 @@ class _Resolver:
         return FrameRef(label, frame_to_matrix([vals.get(k, 0.0) for k in POS_FIELDS]))
 
     def _data_frame(self, arr: str, n: int) -> FrameRef:
-        arr = arr.upper()
-        ck = (arr, n)
-        fr = self.frame_cache.get(ck)
+        fr = self.frame_cache.get((arr, n))
         if fr is not None:
             return fr
+        arr = arr.upper()
+        ck = (arr, n)
         label = f"{arr}[{n}]"
         if n == 0:
             fr = NULLFRAME
@@ -562,8 +569,10 @@ class _Resolver:
         if isinstance(fd, str):
             return state._replace(tool=_unknown(fd), base=_unknown(fd), ipo=(None, fd))
         t, b, ipo = fd
-        return state._replace(tool=self._data_frame("TOOL_DATA", t), base=self._data_frame("BASE_DATA", b),
-                              ipo=(ipo, None))
+        tool, base = self._data_frame("TOOL_DATA", t), self._data_frame("BASE_DATA", b)
+        if tool is state.tool and base is state.base and state.ipo[0] == ipo and state.ipo[1] is None:
+            return state      # the usual case: the next point of the same tool and base
+        return _State(tool, base, state.fdat, (ipo, None))
 
     # ---------------------------------------------------------- frame values
     def eval_frame(self, st: Stmt, text: str, offset: int, what: str) -> FrameRef:
@@ -657,7 +666,7 @@ class _Resolver:
             text = self.src.original_line(st.li)[ref.start:ref.end].strip()
             vm = _VAR.match(text)
             if vm and vm.group(2) is None:
-                return state._replace(fdat=(vm.group(1), None))
+                return _State(state.tool, state.base, (vm.group(1), None), state.ipo)
             return state._replace(fdat=(None, f"FDAT_ACT={text} (line {st.line}) not a literal FDAT"))
         if kw == "$IPO_MODE":
             text = self.src.original_line(st.li)[ref.start:ref.end].strip().upper()
@@ -799,7 +808,7 @@ class _Resolver:
         kw = st.kw
         code = st.code
         pos = st.col0 + len(kw)
-        spline = kw in ("SPTP", "SLIN", "SCIRC", "SPL", "SPTP_REL", "SLIN_REL", "SCIRC_REL")
+        spline = kw in _SPLINE_MOTIONS
         inner = state
         end = len(code.rstrip())
         if spline:
@@ -818,7 +827,7 @@ class _Resolver:
                 body = body[:ma.start()]
         tail = body[pos:]
         ops = _split_top(tail, ",", pos) if ("," in tail or '"' in tail) else [(pos, tail)]
-        if kw in ("CIRC", "SCIRC", "CIRC_REL", "SCIRC_REL"):
+        if kw in _CIRC_MOTIONS:
             ops = [o for o in ops if not o[1].strip().upper().startswith("CA ")][:2]
             roles = [f"{kw}-aux", kw] if len(ops) == 2 else [kw] * len(ops)
         else:
@@ -827,8 +836,9 @@ class _Resolver:
         prev = self.prev
         last = None
         for (off, text), role in zip(ops, roles):
-            lead = len(text) - len(text.lstrip())
-            last = self.operand(st, text.strip(), off + lead, role, inner, approx, prev)
+            stripped = text.strip()
+            lead = text.find(stripped[:1]) if stripped else 0
+            last = self.operand(st, stripped, off + lead, role, inner, approx, prev)
         if last is not None:
             self.prev = last
         return self.after_with(state, inner, st) if inner is not state else state
@@ -1092,9 +1102,12 @@ def set_xyz_many(targets, xyz_mm: np.ndarray) -> None:
         if doc is None:
             raise ValueError(f"{t.name}: not a literal target")
         li = t._li
-        m = xyz_match(doc.original_line(li), t._agg.start) if t._agg is not None and t._refs is None else None
+        line = doc.original_line(li)
+        m = xyz_match(line, t._agg.start) if t._agg is not None and t._refs is None else None
         if m is not None:    # the controller's field order: X, Y, Z first (one match for the three)
-            refs = [TokenRef(li, m.start(g), m.end(g), m.group(g)) for g in (1, 2, 3)]
+            _, (s1, e1), (s2, e2), (s3, e3) = m.regs
+            refs = [TokenRef(li, s1, e1, line[s1:e1]), TokenRef(li, s2, e2, line[s2:e2]),
+                    TokenRef(li, s3, e3, line[s3:e3])]
         else:
             refs = [t._ref(k) for k in "XYZ"]
             if any(r is None for r in refs):
