@@ -357,6 +357,8 @@ def _optional_ints(v):
     """None stays None; a sequence with None entries becomes an int array with −1 there."""
     if v is None or np.isscalar(v):
         return v
+    if isinstance(v, np.ndarray) and v.dtype.kind in "iu":
+        return v.astype(int, copy=False)
     return np.array([-1 if x is None else int(x) for x in np.ravel(np.asarray(v, dtype=object))])
 
 

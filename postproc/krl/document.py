@@ -308,6 +308,37 @@ class Document:
                 self._rebuild(li)
         return texts
 
+    def set_numbers_of_lines(self, items, values) -> None:
+        """Rewrite number tokens line by line: ``items`` are ``(li, spans)`` of distinct lines
+        that have no edit yet, ``spans`` the increasing ``(start, end)`` of number tokens on
+        that line (as validated by the caller's pattern); ``values`` one per span, in order.
+
+        The bulk path of :meth:`set_numbers` (one formatting pass, one join per line).
+        """
+        lines, edits_of, orig_of = self.lines, self._edits, self._orig
+        origs, tokens = [], []
+        for li, spans in items:
+            if li in edits_of:
+                raise ValueError(f"{self.name}:{li + 1}: line already edited (use set_numbers)")
+            line = lines[li]
+            origs.append(line)
+            tokens.extend(line[s:e] for s, e in spans)
+        texts = iter(format_many(values, tokens))
+        for (li, spans), orig in zip(items, origs):
+            out, pos, edits = [], 0, {}
+            for s, e in spans:
+                t = next(texts)
+                out.append(orig[pos:s])
+                out.append(t)
+                pos = e
+                if t != orig[s:e]:
+                    edits[s] = (e, t)
+            if edits:
+                out.append(orig[pos:])
+                lines[li] = "".join(out)
+                edits_of[li] = edits
+                orig_of[li] = orig
+
     def set_int(self, ref: TokenRef, value: int) -> str:
         """Rewrite an integer token (decimal, ``'B..'`` or ``'H..'``) keeping its spelling."""
         if not (BINHEX_RE.fullmatch(ref.text) or re.fullmatch(r"[+-]?\d+", ref.text)):

@@ -821,12 +821,22 @@ class _Resolver:
         body = code[:end]
         approx = None
         if "_" in body[pos:] or "#" in body:
-            ma = _APPROX.search(body, pos)
+            close = body.rfind("}")
+            # after a literal aggregate the clause can only follow its brace (no scan needed)
+            ma = _APPROX.match(body, close + 1) if close >= pos else None
+            if ma is None:
+                ma = _APPROX.search(body, pos)
             if ma:
                 approx = ma.group().strip()
                 body = body[:ma.start()]
         tail = body[pos:]
-        ops = _split_top(tail, ",", pos) if ("," in tail or '"' in tail) else [(pos, tail)]
+        if "," in tail or '"' in tail:
+            one = tail.strip()
+            # one literal aggregate (the commas are its own): nothing to split
+            single = one[:1] == "{" and one.find("}") == len(one) - 1 and one.count("{") == 1 and '"' not in one
+            ops = [(pos, tail)] if single else _split_top(tail, ",", pos)
+        else:
+            ops = [(pos, tail)]
         if kw in _CIRC_MOTIONS:
             ops = [o for o in ops if not o[1].strip().upper().startswith("CA ")][:2]
             roles = [f"{kw}-aux", kw] if len(ops) == 2 else [kw] * len(ops)
@@ -1092,39 +1102,51 @@ def frames_of(targets) -> np.ndarray:
 
 def set_xyz_many(targets, xyz_mm: np.ndarray) -> None:
     """Rewrite X, Y, Z of many Cartesian targets (N, 3) with one rebuild per edited line."""
-    by_doc: dict = {}
-    rows = np.asarray(xyz_mm, dtype=float).reshape(-1, 3).tolist()
+    rows = np.asarray(xyz_mm, dtype=float).reshape(-1, 3)
     if len(rows) != len(targets):
         raise ValueError(f"{len(targets)} targets but {len(rows)} rows of X, Y, Z")
+    bulk: dict = {}      # doc id -> (doc, [(li, spans)], [row index])
+    slow: list = []      # row indices for the one-token path
+    seen: set = set()
     xyz_match = _XYZ.match
-    for t, (x, y, z) in zip(targets, rows):
+    for j, t in enumerate(targets):
         doc = t.doc
         if doc is None:
             raise ValueError(f"{t.name}: not a literal target")
         li = t._li
-        line = doc.original_line(li)
-        m = xyz_match(line, t._agg.start) if t._agg is not None and t._refs is None else None
-        if m is not None:    # the controller's field order: X, Y, Z first (one match for the three)
-            _, (s1, e1), (s2, e2), (s3, e3) = m.regs
-            refs = [TokenRef(li, s1, e1, line[s1:e1]), TokenRef(li, s2, e2, line[s2:e2]),
-                    TokenRef(li, s3, e3, line[s3:e3])]
-        else:
-            refs = [t._ref(k) for k in "XYZ"]
-            if any(r is None for r in refs):
-                raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
-        entry = by_doc.get(id(doc))
+        key = (id(doc), li)
+        m = None
+        if t._agg is not None and li not in doc._edits and key not in seen:
+            m = xyz_match(doc.lines[li], t._agg.start)
+        if m is None:    # another field order, a line edited before or holding two targets
+            slow.append(j)
+            continue
+        seen.add(key)
+        entry = bulk.get(id(doc))
         if entry is None:
-            entry = by_doc[id(doc)] = (doc, [], [])
+            entry = bulk[id(doc)] = (doc, [], [])
+        entry[1].append((li, m.regs[1:4]))   # the controller's order: X, Y, Z first, one match
+        entry[2].append(j)
+    for doc, items, idx in bulk.values():
+        doc.set_numbers_of_lines(items, rows[idx].ravel())
+    by_doc: dict = {}
+    for j in slow:
+        t = targets[j]
+        refs = [t._ref(k) for k in "XYZ"]
+        if any(r is None for r in refs):
+            raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
+        entry = by_doc.setdefault(id(t.doc), (t.doc, [], []))
         entry[1].extend(refs)
-        entry[2].extend((x, y, z))
+        entry[2].extend(rows[j].tolist())
+    for doc, refs, vals in by_doc.values():
+        doc.set_numbers(refs, vals)
+    for t, (x, y, z) in zip(targets, rows.tolist()):
         if t._values is not None:
             t._values.update(X=x, Y=y, Z=z)
         elif t._edited is not None:
             t._edited.update(X=x, Y=y, Z=z)
         else:
             t._edited = {"X": x, "Y": y, "Z": z}
-    for doc, refs, vals in by_doc.values():
-        doc.set_numbers(refs, vals)
 
 
 def resolve_targets(src: Document, dat: Document | None = None, config: Document | None = None,

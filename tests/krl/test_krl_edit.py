@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from postproc import krl
-from postproc.krl.numbers import format_like, format_int_like
+from postproc.krl.numbers import format_like, format_int_like, format_many
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "programs"
 NUM = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?")
@@ -120,6 +120,19 @@ def test_format_like_resolves_1e4_and_keeps_style(orig, value):
             assert len(s.split(".")[1]) >= min(dec0, 4)
         if orig.startswith("+") and value >= 0:
             assert s.startswith("+")
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["1190.05884", "-150.000", "0.0", "10", "95.0000000", "0.100000", "+5.5",
+                                           "-0.000012345", "12345678.9", "1.00000E+19", "99.9999999", ".5"]),
+                          st.one_of(st.floats(-1e9, 1e9, allow_nan=False),
+                                    st.sampled_from([999.9999999999999, 1000.0, -0.0, -1e-9, 9.99999999, 1e8]))),
+                min_size=1, max_size=40))
+def test_format_many_spells_as_format_like(pairs):
+    """The batched path (decimals from lengths, digits by numpy, one % per group) changes nothing."""
+    origs = [o for o, _ in pairs]
+    vals = [v for _, v in pairs]
+    assert format_many(vals, origs) == [format_like(v, o) for o, v in pairs]
 
 
 def test_format_int_like():
