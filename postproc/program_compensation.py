@@ -37,7 +37,7 @@ TURN_FLIP_MAX_DEG = 1.0
 HOME_RAD = np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])
 
 
-@dataclass
+@dataclass(slots=True)
 class TargetReport:
     """One literal of the program and what compensation did to it."""
 
@@ -90,25 +90,23 @@ def _branches(targets, axes_status) -> tuple[np.ndarray, np.ndarray]:
     ``axes_status(t)`` gives the Status at an axis target. Uses come in execution order,
     so a start point is resolved before the motions that leave from it.
     """
-    status = np.full(len(targets), -1)
-    turn = np.full(len(targets), -1)
+    status = [-1] * len(targets)
+    turn = [-1 if t.turn is None else t.turn for t in targets]
     pos = {t.index: i for i, t in enumerate(targets)}
     for i, t in enumerate(targets):
-        if t.turn is not None:
-            turn[i] = t.turn
         j = pos.get(t.prev) if t.prev is not None else None
         start_status = -1
         if j is not None:
             start = targets[j]
             start_status = axes_status(start) if start.kind in _AXES and start.values else status[j]
+        s = -1
         if t.motion in _KEEPS_START_STATUS:
-            status[i] = start_status
-        if status[i] < 0 and t.status is not None:
-            status[i] = t.status
-        if status[i] < 0:
-            # a PTP to a POS without S keeps the Status the robot has (the start's)
-            status[i] = start_status
-    return status, turn
+            s = start_status
+        if s < 0 and t.status is not None:
+            s = t.status
+        # a PTP to a POS without S keeps the Status the robot has (the start's)
+        status[i] = s if s >= 0 else start_status
+    return np.array(status, dtype=int), np.array(turn, dtype=int)
 
 
 def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_mm: float = 1e-4,
