@@ -149,9 +149,10 @@ class Aggregate:
     adds the position of every value in the line, for editing.
     """
 
-    __slots__ = ("prefix", "texts", "start", "end", "line_index", "_line", "_fields", "_where")
+    __slots__ = ("prefix", "texts", "start", "end", "line_index", "_line", "_fields", "_where", "all_decimal")
 
-    def __init__(self, prefix, texts, start, end, line, fields=None, where=("<krl>", 1)):
+    def __init__(self, prefix, texts, start, end, line, fields=None, where=("<krl>", 1), all_decimal=False):
+        self.all_decimal = all_decimal   # every value a decimal number (no 'B..'/'H..', no text)
         self.prefix = prefix
         self.texts = texts
         self.start = start
@@ -329,7 +330,7 @@ def parse_aggregate(line: str, start: int, file: str = "<krl>", lineno: int = 1)
             toks[::2] = [n.upper() for n in toks[::2]]
         texts = dict(zip(toks[::2], toks[1::2]))
         if 2 * len(texts) == len(toks):
-            return Aggregate(prefix, texts, start, m.end(), line, None, (file, lineno))
+            return Aggregate(prefix, texts, start, m.end(), line, None, (file, lineno), True)
     m = _FLAT_OK.match(line, start)
     if m:
         prefix = m.group(1)

@@ -66,6 +66,8 @@ __all__ = ["Target", "FrameRef", "resolve_targets", "frames_of", "set_xyz_many",
 
 POSITION_TYPES = frozenset({"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"})
 _CART = frozenset({"E6POS", "POS", "FRAME"})
+_AXIS_SET = frozenset(AXIS_FIELDS)
+_POS_SET = frozenset(POS_FIELDS)
 _EYE = np.eye(4)
 _EYE.setflags(write=False)
 
@@ -945,6 +947,8 @@ class _Resolver:
         if reason is None:
             if kind is None:
                 reason = "not a position aggregate"
+            elif agg.all_decimal and fields.keys() >= (_POS_SET if kind in _CART else _AXIS_SET):
+                pass    # every field there and a number: nothing to report
             else:
                 missing, bad = [], []
                 for k in (POS_FIELDS if kind in _CART else AXIS_FIELDS):
@@ -964,17 +968,22 @@ class _Resolver:
                 reason = state.tool.reason or f"tool {state.tool.label} unknown"
             elif kind in _CART and not state.base.known:
                 reason = state.base.reason or f"base {state.base.label} unknown"
-        s, t = agg.number("S"), agg.number("T")
-        col = agg.start + 1
+        if agg.all_decimal:
+            s, t = fields.get("S"), fields.get("T")
+            s = None if s is None else int(float(s))
+            t = None if t is None else int(float(t))
+        else:
+            s, t = agg.number("S"), agg.number("T")
+            s = None if s is None else int(s)
+            t = None if t is None else int(t)
         self.used.add((id(lit.doc), lit.li, agg.start))
-        return self._new(name=lit.name, file=lit.doc.name, line=lit.li + 1, col=col, motion=role,
-                         motion_file=self.src.name, motion_line=st.line, kind=kind, _values=None,
-                         status=None if s is None else int(s), turn=None if t is None else int(t),
-                         _agg=agg, _li=lit.li,
-                         tool=state.tool.label, base=state.base.label, tool_matrix=state.tool.matrix,
-                         base_matrix=state.base.matrix, robroot_matrix=self.robroot,
-                         compensable=reason is None, reason=reason, prev=prev, decl=lit.key, approx=approx,
-                         doc=lit.doc)
+        idx = len(self.targets)
+        tool, base = state.tool, state.base
+        self.targets.append(Target(    # positional, in the field order of Target (the hot path)
+            idx, lit.name, lit.doc.name, lit.li + 1, agg.start + 1, role, self.src.name, st.line, kind, None, s, t,
+            tool.label, base.label, tool.matrix, base.matrix, self.robroot, reason is None, reason, prev, lit.key,
+            approx, self.routine_name, lit.doc, agg, lit.li))
+        return idx
 
     # ------------------------------------------------------------------- main
     def resolve(self) -> list[Target]:
