@@ -50,6 +50,11 @@ _DEFDAT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]+(PUBLIC))?[ \t]*\Z", re.I)
 _THEN = re.compile(r".*\bTHEN[ \t]*\Z", re.I | re.S)
 _WS = re.compile(r"[ \t\f\v]*\Z")
 _BRACE = re.compile(r"[{}]")
+# the line a data list is mostly made of: DECL [GLOBAL] TYPE NAME={flat aggregate}, nothing
+# after it (no comment); strings inside the aggregate allowed, braces not
+_DAT_DECL = re.compile(
+    r"[ \t]*+((?i:DECL))[ \t]++(?:((?i:GLOBAL))[ \t]++)?(" + _ID + r")[ \t]++(" + _ID + r")[ \t]*+=[ \t]*+"
+    r"(\{[^{}\"\r\n;]*+(?:\"[^\"\r\n]*+\"[^{}\"\r\n;]*+)*+\})[ \t]*+(?:\r\n|\n|\r)?\Z")
 
 
 def _blank(m: re.Match) -> str:
@@ -389,7 +394,11 @@ class _Parser:
         lines = doc.lines
         stmts = doc.statements
         folds = self.folds
+        fast_decl = _DAT_DECL.match
         for li, line in enumerate(lines):
+            if self.mode == "dat" and (m := fast_decl(line)) is not None:
+                stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
+                continue
             n = len(line)
             if n and line[-1] == "\n":
                 n -= 2 if n > 1 and line[-2] == "\r" else 1
@@ -548,6 +557,21 @@ class _Parser:
                 if other is not None and other.decl is not None and where != "src":
                     self.err(li, col0, f"one declaration of {nm}, found a second one (first at line {other.decl.line})")
                 doc.data[nm.upper()] = DataEntry(nm, t, dm, st, is_global=is_global)
+        return st
+
+    def dat_decl(self, li, line, m):
+        """``DECL [GLOBAL] TYPE NAME={flat aggregate}`` matched by ``_DAT_DECL`` (no comment,
+        no nested braces, no array): what :meth:`decl` records, without the general path."""
+        doc = self.doc
+        name = m.group(4)
+        key = name.upper()
+        col0 = m.start(1)
+        prev = doc.data.get(key)
+        if prev is not None and prev.decl is not None:
+            self.err(li, col0, f"one declaration of {name}, found a second one (first at line {prev.decl.line})")
+        t = m.group(3).upper()
+        st = Stmt("decl", "DECL", li, col0, line.rstrip("\r\n"), (t, name))
+        doc.data[key] = DataEntry(name, t, None, st, ValueRef(li, m.start(5), m.end(5)), is_global=m.group(2) is not None)
         return st
 
     def dat_statement(self, li, code, kw, col0, pos, is_global):

@@ -137,3 +137,47 @@ def test_number_spelling_survives_in_src_motion(num):
     data = f"DEF t( )\r\n  LIN {{X {num},Y 0.0,Z 1}} C_DIS\r\n  $VEL.CP={num}\r\nEND\r\n".encode()
     doc = krl.parse(data, "t.src")
     assert doc.dump() == data
+
+
+# ------------------------------------------------------------------ the data-list fast path
+
+def _snapshot(doc):
+    return ([(s.kind, s.kw, s.li, s.col0, s.code, repr(s.extra)) for s in doc.statements],
+            {k: (e.name, e.type, e.dims, None if e.decl is None else e.decl.li, e.value, dict(e.elements),
+                 e.is_global) for k, e in doc.data.items()},
+            doc.folds, doc.types, doc.defdat, doc.public)
+
+
+def _both_paths(data: bytes, name: str):
+    """The document with the one-match DECL path and with the general path only."""
+    import re
+
+    from postproc.krl import document
+
+    fast = _snapshot(krl.parse(data, name))
+    saved = document._DAT_DECL
+    document._DAT_DECL = re.compile(r"(?!)")     # never matches: every line takes the general path
+    try:
+        general = _snapshot(krl.parse(data, name))
+    finally:
+        document._DAT_DECL = saved
+    return fast, general
+
+
+@pytest.mark.parametrize("path", [p for p in FILES if p.suffix.lower() == ".dat"], ids=lambda p: p.name)
+def test_data_list_fast_path_builds_the_same_document(path):
+    fast, general = _both_paths(path.read_bytes(), path.name)
+    assert fast == general
+
+
+@settings(max_examples=150, deadline=None)
+@given(aggregates(), st.sampled_from(["DECL", "decl", "DECL GLOBAL", "  DECL", "DECL\tGLOBAL ", "DECL CONST"]),
+       st.sampled_from(["=", " = ", "= "]), st.sampled_from(["", "  ", " ; note", "\t", " ;"]),
+       st.sampled_from(["\r\n", "\n", "\r"]), st.booleans())
+def test_data_list_fast_path_agrees_on_generated_lines(agg, decl, eq, tail, nl, with_string):
+    kind, text, _ = agg
+    if with_string:
+        text = text[:-1] + ',POINT2[] " {;} "}'
+    data = f"DEFDAT gen{nl}{decl} {kind} P1{eq}{text}{tail}{nl}DECL {kind} P2{eq}{text}{tail}{nl}ENDDAT"
+    fast, general = _both_paths(data.encode("latin-1"), "gen.dat")
+    assert fast == general
