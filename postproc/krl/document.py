@@ -50,6 +50,9 @@ _DEFDAT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]+(PUBLIC))?[ \t]*\Z", re.I)
 _THEN = re.compile(r".*\bTHEN[ \t]*\Z", re.I | re.S)
 _WS = re.compile(r"[ \t\f\v]*\Z")
 _BRACE = re.compile(r"[{}]")
+# NAME=value in a routine: an identifier, '=', a value without strings, braces, comment
+_PLAIN_ASSIGN = re.compile(r"[ \t]*+(" + _ID + r")[ \t]*+=(?!=)[ \t]*+([^;\"{}\s](?:[^;\"{}\r\n]*[^;\"{}\s])?)"
+                           r"[ \t]*+(?:\r\n|\n|\r)?\Z")
 # the line a data list is mostly made of: DECL [GLOBAL] TYPE NAME={flat aggregate}, nothing
 # after it (no comment); strings inside the aggregate allowed, braces not
 _DAT_DECL = re.compile(
@@ -74,6 +77,11 @@ _OTHER = frozenset(
     ASYCANCEL ON_ERROR_PROCEED IMPORT EXT EXTFCT EXTDEF EXTDEFFCT EXTFCTP EXTP SIGNAL STRUC ENUM
     CONST_VEL TIME_BLOCK STOP CHANNEL CCLOSE""".split()
 )
+
+
+#: Keywords that never start an assignment (the general path handles those lines).
+_RESERVED = MOTIONS | BUILTIN_TYPES | _OTHER | frozenset(_OPEN) | frozenset(_CLOSE) | frozenset(
+    "ELSE CASE DEFAULT END ENDFCT DEF DEFFCT DEFDAT ENDDAT DECL INTERRUPT TRIGGER GLOBAL".split())
 
 
 class TokenRef(NamedTuple):
@@ -395,10 +403,18 @@ class _Parser:
         stmts = doc.statements
         folds = self.folds
         fast_decl = _DAT_DECL.match
+        fast_assign = _PLAIN_ASSIGN.match
         for li, line in enumerate(lines):
-            if self.mode == "dat" and (m := fast_decl(line)) is not None:
-                stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
-                continue
+            mode = self.mode
+            if mode == "dat":
+                if (m := fast_decl(line)) is not None:
+                    stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
+                    continue
+            elif mode == "def" and (m := fast_assign(line)) is not None and m.group(1).upper() not in _RESERVED:
+                st = self.plain_assign(li, line, m)      # NAME=value: most lines of an inline form
+                if st is not None:
+                    stmts.append(st)
+                    continue
             n = len(line)
             if n and line[-1] == "\n":
                 n -= 2 if n > 1 and line[-2] == "\r" else 1
@@ -557,6 +573,18 @@ class _Parser:
                 if other is not None and other.decl is not None and where != "src":
                     self.err(li, col0, f"one declaration of {nm}, found a second one (first at line {other.decl.line})")
                 doc.data[nm.upper()] = DataEntry(nm, t, dm, st, is_global=is_global)
+        return st
+
+    def plain_assign(self, li, line, m):
+        """``NAME = value`` in a routine body (no index, member, string, brace or comment),
+        as matched by ``_PLAIN_ASSIGN``: the statement :meth:`body_statement` makes of it."""
+        body = self.stack[-1][2]
+        if body is None:     # SWITCH without CASE: the general path reports it
+            return None
+        name = m.group(1)
+        vs, ve = m.span(2)
+        st = Stmt("assign", name.upper(), li, m.start(1), line.rstrip("\r\n"), (name, None, "", ValueRef(li, vs, ve)))
+        body.append(st)
         return st
 
     def dat_decl(self, li, line, m):

@@ -86,6 +86,7 @@ _DO_CALL = re.compile(r"\bDO[ \t]+(" + _ID + r")[ \t]*\(", re.I)
 _CALLS = re.compile(r"(" + _ID + r")[ \t]*\(")
 _MODE = re.compile(r":\s*(IN|OUT)\b", re.I)
 _STATE_VARS = frozenset({"$TOOL", "$BASE", "FDAT_ACT", "$IPO_MODE"})
+_CALLING_KINDS = frozenset({"assign", "call", "other", "motion", "interrupt", "trigger"})
 _SPLINE_MOTIONS = frozenset({"SPTP", "SLIN", "SCIRC", "SPL", "SPTP_REL", "SLIN_REL", "SCIRC_REL"})
 _CIRC_MOTIONS = frozenset({"CIRC", "SCIRC", "CIRC_REL", "SCIRC_REL"})
 _NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?"
@@ -407,19 +408,38 @@ class _Resolver:
         return modes
 
     def _collect_mods(self, nodes, depth, routine):
+        mods = self.mods
         for node in nodes:
-            if isinstance(node, Block):
+            if type(node) is Block:
                 for head, body in node.branches:
                     self._scan_calls(head, depth, routine)
                     self._collect_mods(body, depth + 1, routine)
                 continue
             st = node
-            if st.kind == "assign" and st.kw[0] != "$":
-                name, idx, members, ref = st.extra
-                self.mods.setdefault(st.kw, []).append(
-                    _Mod(st.line, None if idx is None else _norm_idx(idx), members.strip(), depth, routine, ref, st))
-            if "(" in st.code and st.kind in ("assign", "call", "other", "motion", "interrupt", "trigger"):
+            kind = st.kind
+            if kind == "assign" and st.kw[0] != "$":
+                # recorded as (statement, depth, routine); made a _Mod when asked for (_mods_of):
+                # most assigned names (FDAT_ACT, PDAT_ACT ...) are never asked about
+                entry = mods.get(st.kw)
+                if entry is None:
+                    mods[st.kw] = [(st, depth, routine)]
+                else:
+                    entry.append((st, depth, routine))
+            if "(" in st.code and kind in _CALLING_KINDS:
                 self._scan_calls(st, depth, routine)
+
+    def _mods_of(self, name: str) -> list:
+        """Run-time modifications of ``name`` (:class:`_Mod`), in statement order."""
+        mods = self.mods.get(name)
+        if not mods:
+            return []
+        for i, m in enumerate(mods):
+            if type(m) is tuple:
+                st, depth, routine = m
+                _, idx, members, ref = st.extra
+                mods[i] = _Mod(st.line, None if idx is None else _norm_idx(idx), members.strip(), depth, routine,
+                               ref, st)
+        return mods
 
     def _scan_calls(self, st, depth, routine):
         code = st.code
@@ -481,7 +501,7 @@ class _Resolver:
         return lit
 
     def _mod_reason(self, name: str, idx_key: str | None) -> str | None:
-        mods = self.mods.get(name)
+        mods = self._mods_of(name)
         if not mods:
             return None
         for m in mods:
@@ -733,7 +753,7 @@ class _Resolver:
                 lo, hi = self._int_of(m.group(2)), self._int_of(m.group(3))
                 step = 1 if m.group(4) is None else self._int_of(m.group(4))
                 assigned = any(mod.line > b.head.line and (b.end is None or mod.line < b.end.line)
-                               for mod in self.mods.get(var, []))
+                               for mod in self._mods_of(var))
                 if lo is not None and hi is not None and step and not assigned:
                     vals = range(lo, hi + (1 if step > 0 else -1), step)
                     if len(vals) <= 100000:
@@ -923,7 +943,7 @@ class _Resolver:
         return self.use(lit, st, role, state, approx, prev, why)
 
     def _src_literal(self, up, disp, key_idx, st):
-        mods = self.mods.get(up, [])
+        mods = self._mods_of(up)
         if not mods:
             return f"{disp} is never assigned a literal value"
         if len(mods) != 1:

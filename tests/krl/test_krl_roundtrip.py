@@ -149,25 +149,36 @@ def _snapshot(doc):
 
 
 def _both_paths(data: bytes, name: str):
-    """The document with the one-match DECL path and with the general path only."""
+    """The document with the one-match paths (data-list DECL, plain assignment) and with the
+    general path only."""
     import re
 
     from postproc.krl import document
 
     fast = _snapshot(krl.parse(data, name))
-    saved = document._DAT_DECL
-    document._DAT_DECL = re.compile(r"(?!)")     # never matches: every line takes the general path
+    saved = document._DAT_DECL, document._PLAIN_ASSIGN
+    document._DAT_DECL = document._PLAIN_ASSIGN = re.compile(r"(?!)")   # every line the general way
     try:
         general = _snapshot(krl.parse(data, name))
     finally:
-        document._DAT_DECL = saved
+        document._DAT_DECL, document._PLAIN_ASSIGN = saved
     return fast, general
 
 
-@pytest.mark.parametrize("path", [p for p in FILES if p.suffix.lower() == ".dat"], ids=lambda p: p.name)
-def test_data_list_fast_path_builds_the_same_document(path):
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_fast_paths_build_the_same_document(path):
     fast, general = _both_paths(path.read_bytes(), path.name)
     assert fast == general
+
+
+@pytest.mark.parametrize("style", ["inline-form", "data-list", "offline"])
+def test_fast_paths_build_the_same_document_for_generated_programs(style):
+    spec = importlib.util.spec_from_file_location("make_large", SAMPLES / "make_large.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for data, name in zip(mod.make(120, style), ("l.src", "l.dat")):
+        fast, general = _both_paths(data, name)
+        assert fast == general
 
 
 @settings(max_examples=150, deadline=None)
@@ -180,4 +191,34 @@ def test_data_list_fast_path_agrees_on_generated_lines(agg, decl, eq, tail, nl, 
         text = text[:-1] + ',POINT2[] " {;} "}'
     data = f"DEFDAT gen{nl}{decl} {kind} P1{eq}{text}{tail}{nl}DECL {kind} P2{eq}{text}{tail}{nl}ENDDAT"
     fast, general = _both_paths(data.encode("latin-1"), "gen.dat")
+    assert fast == general
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(["FDAT_ACT", "$VEL.CP", "x", "IF", "PTP", "WAIT", "n_count", "CASE", "END", "$OUT[3]", "DECL"]),
+       st.sampled_from(["=", " = ", "==", "=\t"]),
+       st.sampled_from(["FP1", "0.2", "TRUE", "#BASE", "F(1, 2)", "a == b", "", " ", "5 ; c", '"s"', "{X 1}", "-3"]),
+       st.sampled_from(["\r\n", "\n"]), st.booleans())
+def test_plain_assignment_fast_path_agrees_with_the_general_path(lhs, eq, rhs, nl, in_switch):
+    body = f"  {lhs}{eq}{rhs}{nl}"
+    if in_switch:
+        body = f"  SWITCH n{nl}{body}  CASE 1{nl}{body}  ENDSWITCH{nl}"
+    data = f"DEF t( ){nl}{body}END{nl}".encode("latin-1")
+    import re
+
+    from postproc.krl import document
+
+    def outcome():
+        try:
+            return _snapshot(krl.parse(data, "t.src"))
+        except krl.KrlSyntaxError as e:
+            return str(e)
+
+    fast = outcome()
+    saved = document._PLAIN_ASSIGN
+    document._PLAIN_ASSIGN = re.compile(r"(?!)")
+    try:
+        general = outcome()
+    finally:
+        document._PLAIN_ASSIGN = saved
     assert fast == general
