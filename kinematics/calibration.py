@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import qr
-from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from .jacobian import tcp_jacobians
@@ -283,6 +282,8 @@ def calibrate(
     CalibrationError
         Too few points for the parameters, bad shapes or unknown parameter names.
     """
+    from scipy.optimize import least_squares   # here: scipy.optimize costs 0.2 s at every start-up
+
     axes = np.atleast_2d(np.asarray(axes_rad, dtype=float))
     meas = np.atleast_2d(np.asarray(measured_xyz_mm, dtype=float))
     if axes.shape[1:] != (6,) or meas.shape != (len(axes), 3):

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 __all__ = ["CircleFitError", "CircleFit", "fit_circle", "fit_plane", "taubin_circle_2d", "point_circle_distances"]
 
@@ -182,6 +181,8 @@ def fit_circle(
     CircleFitError
         Fewer than 3 points for a target, coincident or collinear points.
     """
+    from scipy.optimize import least_squares   # here: scipy.optimize costs 0.2 s at every start-up
+
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points: expected shape (N, 3), got {pts.shape}")

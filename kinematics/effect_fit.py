@@ -76,7 +76,6 @@ import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .effects import approach_directions
 from .jacobian import TcpJacobians, tcp_jacobians
@@ -745,6 +744,8 @@ def fit_effect(
     A :class:`ThermalTimeTerm` is refitted with a free time constant (bounded to
     1/50–20 run lengths).
     """
+    from scipy.optimize import least_squares   # here: scipy.optimize costs 0.2 s at every start-up
+
     xyz = np.asarray(xyz_mm, dtype=float)
     names = geometry_parameter_names(calibration)
     table0, tool0 = calibration.table, np.asarray(calibration.tool_offset_mm, dtype=float)
