@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from click.testing import CliRunner
 
 from kinematics import frame_to_matrix, ik, load_robot
@@ -191,3 +192,31 @@ def test_cli_text_and_json():
     assert data[1]["name"] == "XP1" and data[1]["tool"] == "TOOL_DATA[1]" and data[1]["compensable"] is True
     assert data[1]["tool_frame"] == pytest.approx([0.4521, -0.3127, 351.2845, 0.0, -90.0, 0.0], abs=1e-4)
     assert {"name", "file", "line", "motion", "tool", "base", "compensable", "reason"} <= set(data[0])
+
+
+def _split_top_reference(text, sep, start=0):
+    """Character by character: the definition _split_top's regex scan must agree with."""
+    out, depth, last, i, n = [], 0, 0, 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth -= 1
+        elif ch == '"':
+            j = text.find('"', i + 1)
+            i = n if j < 0 else j
+        elif ch == sep and depth == 0:
+            out.append((start + last, text[last:i]))
+            last = i + 1
+        i += 1
+    out.append((start + last, text[last:]))
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet='ab ,:()[]{}"', max_size=30), st.sampled_from([",", ":"]), st.integers(0, 50))
+def test_split_top_agrees_with_the_character_scan(text, sep, start):
+    from postproc.krl.targets import _split_top
+
+    assert _split_top(text, sep, start) == _split_top_reference(text, sep, start)
