@@ -220,3 +220,26 @@ def test_split_top_agrees_with_the_character_scan(text, sep, start):
     from postproc.krl.targets import _split_top
 
     assert _split_top(text, sep, start) == _split_top_reference(text, sep, start)
+
+
+def test_approximation_clauses_and_operands():
+    """The clause after a literal aggregate, after a name, after two CIRC operands, none at all."""
+    src = krl.parse(
+        b"DEF p( )\n$TOOL=TOOL_DATA[1]\n$BASE=BASE_DATA[2]\n"
+        b"LIN {X 1,Y 2,Z 3,A 0,B 90,C 0} C_DIS\n"
+        b"PTP {x 1, y 2, z 3, a 0, b 90, c 0, s 6, t 50}   c_ptp  C_DIS\n"
+        b"LIN XP1 C_VEL\n"
+        b"CIRC XP1, XP2 C_ORI\n"
+        b"LIN {X 1,Y 2,Z 3,A 0,B 90,C 0}\n"
+        b"PTP XP2\n"
+        b"END\n", "p.src")
+    dat = krl.parse(b"DEFDAT p\nDECL E6POS XP1={X 1,Y 2,Z 3,A 0,B 90,C 0}\n"
+                    b"DECL E6POS XP2={X 4,Y 5,Z 6,A 0,B 90,C 0}\nENDDAT\n", "p.dat")
+    cfg = krl.parse((SAMPLES / "$config.dat").read_bytes(), "$config.dat")
+    uses = [t for t in krl.resolve_targets(src, dat, cfg) if t.motion is not None]
+    got = [(t.motion, t.name, t.approx) for t in uses]
+    assert got == [("LIN", "inline@4:5", "C_DIS"), ("PTP", "inline@5:5", "c_ptp  C_DIS"), ("LIN", "XP1", "C_VEL"),
+                   ("CIRC-aux", "XP1", "C_ORI"), ("CIRC", "XP2", "C_ORI"), ("LIN", "inline@8:5", None),
+                   ("PTP", "XP2", None)]
+    assert all(t.compensable for t in uses)
+    assert uses[1].status == 6 and uses[1].turn == 50 and uses[1].values["X"] == 1.0
