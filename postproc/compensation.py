@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinematics.fk import fk
+from kinematics.fk import fk, fk_dh
 from kinematics.jacobian import geometric_jacobian
 from kinematics.ik import OK, SINGULAR_WRIST, REASONS, elbow_angle_offset, ik
 from kinematics.robot import RobotModel
@@ -26,6 +26,9 @@ __all__ = ["CartesianResult", "AxisResult", "compensate_cartesian", "compensate_
 #: Warn when an axis is this close to a limit, A5 this close to 0, or A3 this close to the
 #: stretched-elbow switch.
 NEAR_DEG = 2.0
+#: Warn when the wrist point is this close to the A1 axis (shoulder singularity: there a
+#: 1 mm sideways move turns A1 by 57.3°/distance in mm).
+NEAR_SHOULDER_MM = 100.0
 
 
 @dataclass(frozen=True)
@@ -159,8 +162,9 @@ def compensate_axes(
     return AxisResult(axes, e, residual, np.asarray(m).sum(axis=1), it, robot.within_limits(axes))
 
 
-def pose_warnings(robot: RobotModel, axes_rad: np.ndarray, near_deg: float = NEAR_DEG) -> list[list[str]]:
-    """Per-point warnings: near axis limits, near the wrist or elbow singularity."""
+def pose_warnings(robot: RobotModel, axes_rad: np.ndarray, near_deg: float = NEAR_DEG,
+                  near_shoulder_mm: float = NEAR_SHOULDER_MM) -> list[list[str]]:
+    """Per-point warnings: near axis limits, near the wrist, elbow or shoulder singularity."""
     a = np.atleast_2d(axes_rad)
     lim = np.radians(near_deg)
     lo, hi = robot.limits[:, 0], robot.limits[:, 1]
@@ -170,6 +174,9 @@ def pose_warnings(robot: RobotModel, axes_rad: np.ndarray, near_deg: float = NEA
     switch = (elbow_angle_offset(robot.nominal) - robot.nominal.theta[2] - robot.axis_offset[2]) * robot.axis_sign[2]
     elbow = np.abs(a[:, 2] - switch) < lim
     finite = np.all(np.isfinite(a), axis=1)
+    # the wrist point's distance from the A1 axis (the z axis of D-H frame 0)
+    _, wrist_point = fk_dh(robot.nominal, robot.joint_from_axes(np.where(finite[:, None], a, 0.0)), upto=4)
+    shoulder_mm = np.hypot(wrist_point[:, 0], wrist_point[:, 1])
     out = [[] for _ in range(len(a))]
     for i, j in zip(*np.nonzero(near_lim & finite[:, None])):
         out[i].append(f"A{j + 1} within {near_deg:g} deg of its limit")
@@ -177,6 +184,8 @@ def pose_warnings(robot: RobotModel, axes_rad: np.ndarray, near_deg: float = NEA
         out[i].append("near wrist singularity (A5 ~ 0)")
     for i in np.flatnonzero(elbow & finite):
         out[i].append("near stretched-elbow singularity")
+    for i in np.flatnonzero((shoulder_mm < near_shoulder_mm) & finite):
+        out[i].append(f"near shoulder singularity (wrist point {shoulder_mm[i]:.0f} mm from the A1 axis)")
     return out
 
 
