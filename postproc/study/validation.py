@@ -68,6 +68,7 @@ class ValidationResult:
     after_mm: np.ndarray       # (N, 3) measured − nominal − predicted
     predicted_mse_mm2: np.ndarray  # (N,) kriging MSE summed over x, y, z
     outside: dict
+    n_training_points: int = 0     # held-out points that are in fact training sites
     fit_stats: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     #: with :func:`compare_models`: correlation model -> stats on the held-out points (or ``error``)
@@ -93,6 +94,7 @@ class ValidationResult:
             "axes": {"uncompensated": self.axes_before, "compensated": self.axes_after},
             "predicted_rms_mm": float(np.sqrt(np.mean(self.predicted_mse_mm2))),
             "outside_training_region": self.outside,
+            "training_points": self.n_training_points,
             "fit": self.fit_stats,
             "comparison": [{"model": "none", **self.uncompensated}]
             + [{"model": c, **st} for c, st in self.comparison.items()] if self.comparison else None,
@@ -161,6 +163,12 @@ def validate(model: ErrorModel, robot: RobotModel, meas: Measurements, *, model_
         if med > 1.0:
             warnings.append(f"{meas.source}: the commanded positions are {med:.1f} mm (median) from the nominal TCP "
                             "of the reported axes with the model's tool: measured with another tool or robot?")
+    seen = training_points(model, meas.axes_rad)
+    if seen.any():
+        ids = [meas.point_ids()[i] for i in np.flatnonzero(seen)[:MAX_LISTED]]
+        warnings.append(f"{int(seen.sum())} of {len(meas)} points are training points of the model (the same axis "
+                        f"values): {', '.join(ids)}{', ...' if seen.sum() > MAX_LISTED else ''}; their errors are "
+                        "not held out and flatter the result: validate on points not used for the fit")
     before = nominal_errors(robot, meas.axes_rad, meas.xyz_mm, tool)
     pred, mse = model.predict(meas.axes_rad, return_mse=True)
     after = before - pred
@@ -183,11 +191,20 @@ def validate(model: ErrorModel, robot: RobotModel, meas: Measurements, *, model_
         model_file=model_file, measurements=str(meas.source), robot=robot.name, corr=str(model.kriging.corr),
         n=len(meas), uncompensated=norm_stats(before), compensated=norm_stats(after),
         axes_before=axis_stats(before), axes_after=axis_stats(after), before_mm=before, after_mm=after,
-        predicted_mse_mm2=np.asarray(mse).sum(axis=1), outside=outside,
+        predicted_mse_mm2=np.asarray(mse).sum(axis=1), outside=outside, n_training_points=int(seen.sum()),
         fit_stats={k: model.stats.get(k) for k in ("corr", "regr", "nugget", "cv", "cv_mm", "n_points", "measurements")
                    if k in model.stats},
         warnings=warnings,
     )
+
+
+def training_points(model: ErrorModel, axes_rad: np.ndarray, tol_rad: float = 1e-7) -> np.ndarray:
+    """Which rows of ``axes_rad`` (N, 6) are sites the model was fitted on (within ``tol_rad``)."""
+    from scipy.spatial import cKDTree
+
+    X, _ = training_data(model)
+    dist, _ = cKDTree(X).query(np.asarray(axes_rad, dtype=float), k=1, distance_upper_bound=tol_rad)
+    return np.isfinite(dist)
 
 
 def training_data(model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:

@@ -84,6 +84,23 @@ def test_outside_training_region_warns(gauss_model, tmp_path):
     assert out["inside_compensated"]["mean"] < 1.5 * NOISE_MEAN
 
 
+def test_training_points_are_named(gauss_model, tmp_path):
+    """Validating on points the model was fitted on flatters it: said, and counted in --json."""
+    train = read_measurements(TRAIN)
+    held = read_measurements(HELDOUT)
+    mixed = tmp_path / "mixed.csv"
+    rows = [train.subset(slice(0, 5)), held.subset(slice(0, 45))]
+    write_measurements(mixed, held.__class__(
+        axes_rad=np.vstack([r.axes_rad for r in rows]), xyz_mm=np.vstack([r.xyz_mm for r in rows]),
+        point=np.concatenate([r.point for r in rows]), source=str(mixed)))
+    doc, r = run_json("validate", gauss_model, mixed)
+    assert doc["training_points"] == 5
+    assert "postproc: warning: 5 of 50 points are training points of the model" in r.stderr
+    assert str(train.point[0]) in r.stderr
+    doc, r = run_json("validate", gauss_model, HELDOUT)
+    assert doc["training_points"] == 0 and "training points" not in r.stderr
+
+
 def test_missing_column(gauss_model, tmp_path):
     bad = tmp_path / "noz.csv"
     lines = [l for l in HELDOUT.read_text().splitlines() if not l.startswith("#")]
