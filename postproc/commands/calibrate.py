@@ -17,6 +17,11 @@ from ..measurements import frame_document, read_frame_file, read_measurements, w
 from ._common import echo_json, get_robot, json_option, robot_option, tool_matrix, tool_option
 
 
+#: RMS residual (mm) above which a calibration is implausible: a robot repeats to ~0.06 mm and
+#: its geometry explains all but a few tenths of its error.
+MAX_RMS_MM = 1.0
+
+
 def _stats_text(name: str, s: dict | None) -> str:
     if s is None:
         return f"  {name:<9} -"
@@ -54,8 +59,16 @@ def _param_json(p) -> dict:
 @click.option("--base-out", "base_out", type=click.Path(dir_okay=False), default=None, metavar="FRAME_FILE",
               help="With --base or --estimate-base: write the calibrated base frame as a base-frame file.")
 @click.option("--fix-tool", "fix_tool", is_flag=True, help="Keep the tool offset as given instead of estimating it.")
+@click.option("--max-rms", "max_rms", default=MAX_RMS_MM, show_default=True, type=click.FloatRange(0, None,
+              min_open=True), metavar="MM",
+              help="A calibration leaving a larger RMS residual on the points is implausible (wrong frame, "
+              "tool or robot?) and is not written without --force.")
+@click.option("--force", is_flag=True,
+              help="Write the description even when the fit did not converge, leaves more than --max-rms, or "
+              "makes the held-out points worse.")
 @json_option()
-def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_out, fix_tool, as_json):
+def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_out, fix_tool, max_rms, force,
+            as_json):
     """Calibrate the D-H table, tool offset and (optionally) base from measured points.
 
     Identifies errors of θ, d, a, α of every joint and β of the parallel A2/A3 pair, the
@@ -89,6 +102,9 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         held = residual_stats(res.predict(model, h.axes_rad) - h.xyz_mm)
         start_pos = _start_prediction(model, h.axes_rad, tool_mat[:3, 3], res, tracker)
         held_before = residual_stats(start_pos - h.xyz_mm)
+    problems = _implausible(res, train, held, held_before, max_rms)
+    if problems and not force:
+        raise InputError(f"{meas}: calibration not written: {'; '.join(problems)} (--force writes it anyway)")
     calibrated = res.robot(model, tool_mat)
     src = f"postproc calibrate {Path(meas).name}: {len(m)} points, RMS {train['rms_mm']:.4f} mm"
     atomic_write_text(output, dump_robot_toml(calibrated, actual_source=src))
@@ -108,11 +124,12 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         "tool_mm": {"x": res.tool_offset_mm[0], "y": res.tool_offset_mm[1], "z": res.tool_offset_mm[2]},
         "base": (dict(zip("xyzabc", map(float, matrix_to_frame(res.base)))) if tracker else None),
         "converged": res.success,
+        "warnings": problems,
         "output": str(output),
         "notes": list(res.notes),
     }
-    if not res.success:
-        click.echo(f"postproc: warning: the fit did not converge: {res.message}", err=True)
+    for w in problems:    # only with --force: written although implausible
+        click.echo(f"postproc: warning: {w}", err=True)
     if as_json:
         echo_json(out)
         return
@@ -135,6 +152,19 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
     if tracker:
         click.echo(f"  base in tracker coordinates: {format_frame(matrix_to_frame(res.base), digits=4)}")
     click.echo(f"  written to {output}")
+
+
+def _implausible(res, train: dict, held: dict | None, held_before: dict | None, max_rms: float) -> list[str]:
+    """Why the calibrated geometry should not be trusted (empty when it is plausible)."""
+    out = []
+    if not res.success:
+        out.append(f"the fit did not converge ({res.message})")
+    if train["rms_mm"] > max_rms:
+        out.append(f"it leaves {train['rms_mm']:.3f} mm RMS on the points (more than --max-rms {max_rms:g} mm: "
+                   "points in another frame, another tool or another robot?)")
+    if held is not None and held_before is not None and held["rms_mm"] > held_before["rms_mm"]:
+        out.append(f"the held-out points get worse ({held_before['rms_mm']:.3f} -> {held['rms_mm']:.3f} mm RMS)")
+    return out
 
 
 def _start_prediction(model, axes_rad, tool_offset, res, tracker):

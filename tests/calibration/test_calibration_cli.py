@@ -173,3 +173,21 @@ def test_calibrate_bad_input(tmp_path):
     r = _run("calibrate", tmp_path / "few.csv", "--robot", "kr500-3", "-o", tmp_path / "c.toml",
              "--base-out", tmp_path / "b.json")
     assert r.exit_code == 2 and "--base-out needs --base or --estimate-base" in r.stderr
+
+
+def test_calibrate_refuses_an_implausible_fit(tmp_path):
+    """Points in tracker coordinates given as base coordinates: no geometry explains them."""
+    placement, _ = _sample_truth()
+    write_measurements(tmp_path / "tracker.csv", _measurements(200, 7, placement))
+    out = tmp_path / "cal.toml"
+    r = _run("calibrate", tmp_path / "tracker.csv", "--robot", "kr500-3", "--tool", "X 0,Y 0,Z 350", "-o", out)
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"postproc: error: {tmp_path / 'tracker.csv'}: calibration not written: ")
+    assert "mm RMS on the points (more than --max-rms 1 mm" in r.stderr and "--force" in r.stderr
+    assert not out.exists()
+    r = _run("calibrate", tmp_path / "tracker.csv", "--robot", "kr500-3", "--tool", "X 0,Y 0,Z 350", "-o", out,
+             "--force", "--json")
+    assert r.exit_code == 0 and out.exists()
+    doc = json.loads(r.stdout)
+    assert doc["train"]["rms_mm"] > 1.0 and len(doc["warnings"]) >= 1
+    assert "postproc: warning: " in r.stderr
