@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from postproc import krl
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,7 +58,10 @@ def main(argv) -> int:
     ok = sum(t_.compensable for t_ in targets)
     rows.append((f"resolve {len(targets)} targets", "", f"{t * 1e3:.1f} ms", f"{ok} compensable", "<= 500 ms"))
     t_edit, _ = _best(lambda: [tg.set_xyz(tg.values["X"] + 0.01234, tg.values["Y"], tg.values["Z"] - 0.5) for tg in targets], repeat=1)
-    rows.append((f"set_xyz on {len(targets)} targets", "", f"{t_edit * 1e3:.1f} ms", "", ""))
+    rows.append((f"set_xyz on {len(targets)} targets", "", f"{t_edit * 1e3:.1f} ms", "one call per target", ""))
+    xyz = np.array([[tg.values["X"] - 0.01234, tg.values["Y"], tg.values["Z"] + 0.5] for tg in targets])
+    t_many, _ = _best(lambda: krl.set_xyz_many(targets, xyz), repeat=1)
+    rows.append((f"set_xyz_many, {len(targets)} targets", "", f"{t_many * 1e3:.1f} ms", "one call", ""))
     t_dump, _ = _best(lambda: dat.dump())
     rows.append(("dump edited .dat", "", f"{t_dump * 1e3:.1f} ms", "", ""))
     head = ("case", "size", "CPU time", "rate", "target")

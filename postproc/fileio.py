@@ -65,6 +65,13 @@ def clear_protected_inputs() -> None:
     _INPUTS.clear()
 
 
+def check_outputs(*paths) -> None:
+    """Refuse, before any work is done, output paths (``None`` skipped) that are inputs read so far."""
+    for p in paths:
+        if p is not None:
+            _check_destination(Path(p), frozenset())
+
+
 def _check_destination(path: Path, allowed: frozenset) -> None:
     from .errors import InputError
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from postproc.errormodel import ErrorModel
+from postproc.fileio import check_outputs
 from postproc.measurements import read_measurements
 
 from ._common import emit_result, json_option
@@ -39,6 +40,7 @@ def command(model_path, heldout, robot, margin, all_models, as_json, plot):
     model = ErrorModel.load(model_path)
     rob = robot_for_model(model, robot)
     meas = read_measurements(heldout, robot=rob)
+    check_outputs(plot)
     res = validate(model, rob, meas, model_file=str(model_path), margin=margin)
     for w in res.warnings:
         click.echo(f"postproc: warning: {w}", err=True)

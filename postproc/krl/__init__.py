@@ -8,15 +8,16 @@ program with the tool and base it is reached with.
 from .errors import KrlSyntaxError
 from .document import Document, Stmt, Block, Routine, DataEntry, TokenRef, ValueRef, parse
 from .aggregate import Aggregate, Field, parse_aggregate
-from .numbers import format_like, format_int_like, parse_number, parse_int
+from .numbers import format_like, format_many, format_int_like, parse_number, parse_int
 
 __all__ = [
     "KrlSyntaxError", "Document", "Stmt", "Block", "Routine", "DataEntry", "TokenRef", "ValueRef",
-    "parse", "Aggregate", "Field", "parse_aggregate", "format_like", "format_int_like", "parse_number",
+    "parse", "Aggregate", "Field", "parse_aggregate", "format_like", "format_many", "format_int_like", "parse_number",
     "parse_int",
 ]
 
-from .targets import Target, FrameRef, resolve_targets, POSITION_TYPES  # noqa: E402
+from .targets import Target, FrameRef, resolve_targets, set_xyz_many, frames_of, POSITION_TYPES  # noqa: E402
 from .program import Program, load_program  # noqa: E402
 
-__all__ += ["Target", "FrameRef", "resolve_targets", "POSITION_TYPES", "Program", "load_program"]
+__all__ += ["Target", "FrameRef", "resolve_targets", "set_xyz_many", "frames_of", "POSITION_TYPES", "Program",
+            "load_program"]

@@ -99,6 +99,8 @@ def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str
     vals = np.asarray(values, dtype=float).reshape(-1)
     if len(vals) != len(originals):
         raise ValueError(f"{len(vals)} values for {len(originals)} spellings")
+    if len(vals) < 32:       # a few numbers: numpy's per-call cost is more than it saves
+        return [format_like(v, o, min_decimals) for v, o in zip(vals.tolist(), originals)]
     out: list = [None] * len(vals)
     fast, dec, capped = [], [], []
     fixed = _FIXED.match

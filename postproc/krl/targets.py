@@ -1134,42 +1134,47 @@ def set_xyz_many(targets, xyz_mm: np.ndarray) -> None:
     rows = np.asarray(xyz_mm, dtype=float).reshape(-1, 3)
     if len(rows) != len(targets):
         raise ValueError(f"{len(targets)} targets but {len(rows)} rows of X, Y, Z")
-    bulk: dict = {}      # doc id -> (doc, [(li, spans)], [row index])
-    slow: list = []      # row indices for the one-token path
+    with paused_gc():    # three token references and a few strings per target, no cycles
+        _set_xyz_many(targets, rows)
+
+
+def _set_xyz_many(targets, rows: np.ndarray) -> None:
+    bulk: dict = {}      # doc id -> (doc, [(li, spans)], [row index]): lines not edited yet
+    staged: dict = {}    # doc id -> (doc, [TokenRef], [value]): lines edited before, or with two targets
     seen: set = set()
     xyz_match = _XYZ.match
+    values = rows.tolist()
     for j, t in enumerate(targets):
         doc = t.doc
         if doc is None:
             raise ValueError(f"{t.name}: not a literal target")
         li = t._li
+        line = doc.original_line(li)
+        # the controller's order, X, Y, Z first: one match gives the three spans
+        m = xyz_match(line, t._agg.start) if t._agg is not None else None
         key = (id(doc), li)
-        m = None
-        if t._agg is not None and li not in doc._edits and key not in seen:
-            m = xyz_match(doc.lines[li], t._agg.start)
-        if m is None:    # another field order, a line edited before or holding two targets
-            slow.append(j)
+        if m is not None and li not in doc._edits and key not in seen:
+            seen.add(key)
+            entry = bulk.get(id(doc))
+            if entry is None:
+                entry = bulk[id(doc)] = (doc, [], [])
+            entry[1].append((li, m.regs[1:4]))
+            entry[2].append(j)
             continue
-        seen.add(key)
-        entry = bulk.get(id(doc))
-        if entry is None:
-            entry = bulk[id(doc)] = (doc, [], [])
-        entry[1].append((li, m.regs[1:4]))   # the controller's order: X, Y, Z first, one match
-        entry[2].append(j)
+        if m is not None:
+            refs = [TokenRef(li, s, e, line[s:e]) for s, e in m.regs[1:4]]
+        else:
+            refs = [t._ref(k) for k in "XYZ"]
+            if any(r is None for r in refs):
+                raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
+        entry = staged.setdefault(id(doc), (doc, [], []))
+        entry[1].extend(refs)
+        entry[2].extend(values[j])
     for doc, items, idx in bulk.values():
         doc.set_numbers_of_lines(items, rows[idx].ravel())
-    by_doc: dict = {}
-    for j in slow:
-        t = targets[j]
-        refs = [t._ref(k) for k in "XYZ"]
-        if any(r is None for r in refs):
-            raise ValueError(f"{t.name}: X, Y and Z must be written as numbers")
-        entry = by_doc.setdefault(id(t.doc), (t.doc, [], []))
-        entry[1].extend(refs)
-        entry[2].extend(rows[j].tolist())
-    for doc, refs, vals in by_doc.values():
+    for doc, refs, vals in staged.values():
         doc.set_numbers(refs, vals)
-    for t, (x, y, z) in zip(targets, rows.tolist()):
+    for t, (x, y, z) in zip(targets, values):
         if t._values is not None:
             t._values.update(X=x, Y=y, Z=z)
         elif t._edited is not None:
