@@ -91,7 +91,7 @@ def save(model: Kriging, path, metadata: dict | None = None) -> None:
         "theta_bounds": None if model.theta_bounds is None else [_tolist(b) for b in model.theta_bounds],
         "power_bounds": _tolist(model.power_bounds), "nugget_bounds": _tolist(model.nugget_bounds),
         "theta_per_output": bool(model.theta_per_output), "optimizer": model.optimizer,
-        "n_starts": int(model.n_starts), "n_jobs": model.n_jobs,
+        "n_starts": None if model.n_starts is None else int(model.n_starts), "n_jobs": model.n_jobs,
         "coarse": bool(model.coarse),
     }
     from . import __version__

@@ -35,7 +35,7 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack, solve_triangular
+from scipy.linalg import blas, lapack, solve_triangular
 
 from .correlation import _eval, _value_and_contractor
 from .errors import SingularMatrixError
@@ -65,9 +65,16 @@ class GLSState:
     logdet: float        # ln |R + eta I|
     objective: float     # psi
     anorm: float = float("nan")  # 1-norm of R + eta I (for the condition estimate)
+    #: callable giving ``anorm`` on demand (two passes over the pairs, which most states
+    #: of a search never need); dropped once used
+    anorm_func: object = None
 
     def rcond(self) -> float:
         """LAPACK estimate of the reciprocal 1-norm condition number of R + eta I."""
+        if self.anorm_func is not None:
+            if not np.isfinite(self.anorm):
+                self.anorm = float(self.anorm_func())
+            self.anorm_func = None
         anorm = self.anorm
         if not np.isfinite(anorm):
             anorm = float(np.max(np.sum(np.abs(self.C @ self.C.T), axis=0)))
@@ -84,31 +91,42 @@ class Likelihood:
     Y : (m, p) normalised outputs.
     F : (m, q) regression matrix.
     corr : correlation model name.
+    pairs : Likelihood or None
+        Another likelihood on the same ``S`` and ``corr`` (e.g. of another output), whose
+        site-pair arrays are shared instead of computed again.
     """
 
-    def __init__(self, S: np.ndarray, Y: np.ndarray, F: np.ndarray, corr: str):
+    _PAIR_ATTRS = ("_li", "_lj", "_fidx", "_diag", "absd", "_sqd", "_absdT", "_logd", "_logd0")
+
+    def __init__(self, S: np.ndarray, Y: np.ndarray, F: np.ndarray, corr: str,
+                 pairs: "Likelihood | None" = None):
         self.S = S
         self.Y = Y
         self.F = F
         self.corr = corr
         m, n = S.shape
         self.m, self.n, self.p = m, n, Y.shape[1]
-        li, lj = np.tril_indices(m, -1)
-        self._li, self._lj = li, lj
-        # Fortran-order flat index of the strictly lower triangle (i > j): j * m + i
-        self._fidx = lj * m + li
-        self._diag = np.arange(m) * (m + 1)
-        self.absd = np.abs(S[li] - S[lj])
-        self._sqd = self.absd * self.absd if corr == "gauss" else None
-        self._absdT = (np.ascontiguousarray(self.absd.T)
-                       if corr in ("lin", "spherical", "cubic", "spline") else None)
-        if corr == "expg":
-            with np.errstate(divide="ignore"):
-                self._logd = np.log(self.absd)
-            self._logd0 = np.where(self.absd > 0.0, self._logd, 0.0)
+        if pairs is not None and pairs.S is S and pairs.corr == corr:
+            for a in self._PAIR_ATTRS:
+                setattr(self, a, getattr(pairs, a))
         else:
-            self._logd = self._logd0 = None
+            li, lj = np.tril_indices(m, -1)
+            self._li, self._lj = li, lj
+            # Fortran-order flat index of the strictly lower triangle (i > j): j * m + i
+            self._fidx = lj * m + li
+            self._diag = np.arange(m) * (m + 1)
+            self.absd = np.abs(S[li] - S[lj])
+            self._sqd = self.absd * self.absd if corr == "gauss" else None
+            self._absdT = (np.ascontiguousarray(self.absd.T)
+                           if corr in ("lin", "spherical", "cubic", "spline") else None)
+            if corr == "expg":
+                with np.errstate(divide="ignore"):
+                    self._logd = np.log(self.absd)
+                self._logd0 = np.where(self.absd > 0.0, self._logd, 0.0)
+            else:
+                self._logd = self._logd0 = None
         self.n_evals = 0
+        self._last = None
         self._lock = threading.Lock()
         self._Fcond = None
 
@@ -120,10 +138,10 @@ class Likelihood:
 
     def _matrix(self, r, eta):
         m = self.m
-        buf = np.zeros(m * m)
+        buf = np.empty(m * m)  # upper triangle left unset: dpotrf('L') never reads it
         buf[self._fidx] = r
         buf[self._diag] = 1.0 + eta
-        return buf.reshape((m, m), order="F")  # lower triangle valid (upper zero)
+        return buf.reshape((m, m), order="F")
 
     def factor(self, theta, eta, r=None) -> GLSState:
         """GLS fit at ``(theta, eta)``; raises :class:`SingularMatrixError` if impossible."""
@@ -131,10 +149,13 @@ class Likelihood:
         if r is None:
             r, _ = self.corr_pairs(theta)
         A = self._matrix(r, eta)
-        ar = np.abs(r)
-        colsum = (np.bincount(self._li, weights=ar, minlength=self.m) +
-                  np.bincount(self._lj, weights=ar, minlength=self.m))
-        anorm = float(colsum.max() + 1.0 + eta)
+
+        def anorm():
+            ar = np.abs(r)
+            colsum = (np.bincount(self._li, weights=ar, minlength=self.m) +
+                      np.bincount(self._lj, weights=ar, minlength=self.m))
+            return colsum.max() + 1.0 + eta
+
         C, info = lapack.dpotrf(A, lower=1, clean=1, overwrite_a=1)
         if info != 0:
             raise SingularMatrixError(
@@ -162,7 +183,7 @@ class Likelihood:
         gamma = solve_triangular(C, rho, lower=True, trans="T", check_finite=False)
         obj = logdet / m + self._mean_log(sigma2)
         return GLSState(theta=theta.copy(), eta=float(eta), C=C, Ft=Ft, G=G, beta=beta,
-                        gamma=gamma, sigma2=sigma2, logdet=logdet, objective=obj, anorm=anorm)
+                        gamma=gamma, sigma2=sigma2, logdet=logdet, objective=obj, anorm_func=anorm)
 
     @staticmethod
     def _active(sigma2):
@@ -198,14 +219,22 @@ class Likelihood:
         Rinv, info = lapack.dpotri(st.C, lower=1, overwrite_c=0)
         if info != 0:
             raise SingularMatrixError("inversion of R from its Cholesky factor failed")
-        Rinv_flat = Rinv.ravel(order="F")
         a = self._active(st.sigma2)
         s = np.where(a, 1.0 / (self.p * np.where(a, st.sigma2, 1.0)), 0.0)
-        gs = st.gamma * s
-        # W = Rinv - sum_l s_l gamma_l gamma_l^T, needed on the strictly lower triangle
-        Wf = Rinv_flat - (st.gamma @ gs.T).ravel(order="F")
-        w = Wf[self._fidx]
-        g_theta = (2.0 / m) * contract(w)
-        tr_w = np.sum(Rinv_flat[self._diag]) - np.sum(gs * st.gamma)
-        g_eta = tr_w / m
+        # W = Rinv - sum_l s_l gamma_l gamma_l^T (lower triangle, in place: one rank-p
+        # update), needed on the strictly lower triangle and its trace
+        W = blas.dsyrk(-1.0, st.gamma * np.sqrt(s), beta=1.0, c=Rinv, lower=1, overwrite_c=1)
+        Wf = W.ravel(order="F")
+        g_theta = (2.0 / m) * contract(Wf[self._fidx])
+        g_eta = np.sum(Wf[self._diag]) / m
+        self._last = (theta.copy(), float(eta), st)
         return st.objective, g_theta, g_eta, st
+
+    def state(self, theta, eta) -> GLSState:
+        """:meth:`factor` at ``(theta, eta)``, reusing the state of the last
+        :meth:`value_and_grad` when it was at exactly that point."""
+        theta = np.asarray(theta, dtype=float)
+        last = self._last
+        if last is not None and last[1] == float(eta) and np.array_equal(last[0], theta):
+            return last[2]
+        return self.factor(theta, eta)

@@ -49,6 +49,7 @@ defaults keep ``cond(R + eta I) <= MAX_COND`` (1e10):
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 import warnings
@@ -88,9 +89,14 @@ DEFAULT_EXPG_POWER_BOUNDS = (0.2, 2.0)
 #: None means m / MAX_COND.
 DEFAULT_NUGGET_BOUNDS = (None, 1.0)
 
-_CHUNK_ELEMENTS = 1 << 17
+_CHUNK_ELEMENTS = 1 << 17  # sites x prediction points per block of gauss/exp (1 MiB)
+#: Blocks per unit of work of a prediction thread (trend and scaling done once per unit).
+_OUTER_BLOCKS = 16
+#: Most threads fitting the output groups of ``theta_per_output`` side by side (one per
+#: group: with p = 3 on 2 cores, 2 threads leave one core idle while the last group runs).
+_GROUP_THREADS = 4
 #: Size of the subset used for the coarse search (see ``coarse``).
-COARSE_SIZE = 200  # sites x prediction points per block (1 MiB of float64)
+COARSE_SIZE = 200
 
 
 def _as_2d(a, name):
@@ -158,8 +164,11 @@ class Kriging:
         Fit one ``theta`` (and nugget) per output column instead of DACE's shared one.
     optimizer : {'lbfgsb', 'boxmin'}
         L-BFGS-B with analytic gradients (default) or DACE's pattern search (reference).
-    n_starts : int
+    n_starts : int or None
         Number of deterministic starts refined by L-BFGS-B (run in parallel threads).
+        None (default): 2 for a shared ``theta``, 1 for each output's search with
+        ``theta_per_output`` (p searches in parallel already; on the reference problem the
+        second start reached the same optimum for every output at ~40% more cost).
     n_jobs : int or None
         Threads for large predictions (None: 2; 1: none).
     coarse : bool
@@ -188,8 +197,8 @@ class Kriging:
     def __init__(self, corr: str = "gauss", regr: int = 1, theta=None, optimize: bool = True,
                  nugget=None, trend=None, theta_bounds=None,
                  power_bounds=DEFAULT_EXPG_POWER_BOUNDS, nugget_bounds=DEFAULT_NUGGET_BOUNDS,
-                 theta_per_output: bool = False, optimizer: str = "lbfgsb", n_starts: int = 2,
-                 n_jobs: int | None = None, coarse: bool = True):
+                 theta_per_output: bool = False, optimizer: str = "lbfgsb",
+                 n_starts: int | None = None, n_jobs: int | None = None, coarse: bool = True):
         self.corr = corr
         self.regr = regr
         self.theta = theta
@@ -235,6 +244,9 @@ class Kriging:
                                                      not isinstance(nug, bool) and
                                                      np.isfinite(nug) and nug >= 0)):
             raise ValueError(f"nugget must be None, a float >= 0 or 'estimate', got {nug!r}")
+        if self.n_starts is not None and not (isinstance(self.n_starts, (int, np.integer))
+                                              and self.n_starts >= 1):
+            raise ValueError(f"n_starts must be None or an integer >= 1, got {self.n_starts!r}")
         if self.optimizer not in ("lbfgsb", "boxmin"):
             raise ValueError(f"optimizer must be 'lbfgsb' or 'boxmin', got {self.optimizer!r}")
         if not self.optimize:
@@ -388,8 +400,20 @@ class Kriging:
                 and F.shape[1] <= COARSE_SIZE // 20):
             coarse_idx = np.sort(np.random.default_rng(0).choice(m, COARSE_SIZE, replace=False))
 
+        n_starts = self.n_starts
+        if n_starts is None:
+            n_starts = 1 if self.theta_per_output else 2
+
+        # site-pair arrays computed once, shared by the groups' likelihoods
+        base = Likelihood(S, Yn[:, groups[0]], F, self.corr)
+        cbase = None
+        if coarse_idx is not None and self.optimizer == "lbfgsb":
+            c = coarse_idx
+            cS = S[c]
+            cbase = Likelihood(cS, Yn[np.ix_(c, groups[0])], F[c], self.corr)
+
         def one(g, parallel):
-            lik = Likelihood(S, Yn[:, g], F, self.corr)
+            lik = Likelihood(S, Yn[:, g], F, self.corr, pairs=base)
             if not self.optimize:
                 return lik.factor(theta_user, base_nugget), None, lo
             glo = lo
@@ -407,19 +431,19 @@ class Kriging:
             if theta_user is not None:
                 start = (theta_user, 1e-3 if estimate else base_nugget)
             coarse = None
-            if coarse_idx is not None and self.optimizer == "lbfgsb":
+            if cbase is not None:
                 c = coarse_idx
-                coarse = Likelihood(S[c], Yn[np.ix_(c, g)], F[c], self.corr)
-            res = maximize_likelihood(lik, space, theta0=start, n_starts=self.n_starts,
+                coarse = Likelihood(cS, Yn[np.ix_(c, g)], F[c], self.corr, pairs=cbase)
+            res = maximize_likelihood(lik, space, theta0=start, n_starts=n_starts,
                                       optimizer=self.optimizer, parallel=parallel, coarse=coarse)
             try:
-                st = lik.factor(res.theta, res.eta)
+                st = lik.state(res.theta, res.eta)
             except SingularMatrixError as e:  # pragma: no cover - optimiser returns finite
                 raise FitError(f"optimum is numerically singular: {e}") from e
             return st, res, glo
 
         if len(groups) > 1:
-            with ThreadPoolExecutor(max_workers=2) as ex:
+            with ThreadPoolExecutor(max_workers=min(len(groups), _GROUP_THREADS)) as ex:
                 out = list(ex.map(lambda g: one(g, False), groups))
         else:
             out = [one(groups[0], True)]
@@ -476,7 +500,8 @@ class Kriging:
 
         Returns ``y`` of shape (k, p) (or (k,) when fitted with 1-D ``Y``) and, with
         ``return_mse``, ``mse`` of the same shape.  Works in blocks so that memory stays
-        O(block x m) whatever k.
+        O(block x m x n) whatever k (see :class:`CrossCorrelation`; blocks of a few dozen
+        rows for the product models, so that their work array stays in cache).
         """
         self._check_fitted()
         X = _as_2d(X, "X")
@@ -484,29 +509,34 @@ class Kriging:
             raise ValueError(f"X has {X.shape[1]} columns, the model was fitted with {self.n_features_in_}")
         k = X.shape[0]
         p = self.n_outputs_
-        m = self.S_.shape[0]
         y = np.empty((k, p))
         mse = np.empty((k, p)) if return_mse else None
-        step = max(1, _CHUNK_ELEMENTS // m)
+        ccs = [CrossCorrelation(self.corr, st.theta, self.S_) for st in self.states_]
+        step = ccs[0].block_rows()
+        outer = step * _OUTER_BLOCKS
 
-        def block(a):
-            b = min(k, a + step)
-            Xc = X[a:b]
+        def block(a0):
+            # trend and scaling once per outer block, correlations in cache-sized blocks
+            Xc = X[a0:a0 + outer]
             Sx = (Xc - self.X_mean_) / self.X_std_
             f = self._design(Sx, Xc)
-            for g, st in zip(self.groups_, self.states_):
-                r = cross_correlation(self.corr, st.theta, Sx, self.S_)  # (k_c, m)
-                y[a:b, g] = f @ st.beta + r @ st.gamma
-                if return_mse:
-                    rt = solve_triangular(st.C, r.T, lower=True, check_finite=False)
-                    u = solve_triangular(st.G, st.Ft.T @ rt - f.T, trans="T", lower=False,
-                                         check_finite=False)
-                    v = 1.0 + np.sum(u * u, axis=0) - np.sum(rt * rt, axis=0)
-                    mse[a:b, g] = np.maximum(v, 0.0)[:, None] * (st.sigma2 * self.Y_std_[g] ** 2)
+            for g, st, cc in zip(self.groups_, self.states_, ccs):
+                yc = f @ st.beta
+                for a, b, r in cc.blocks(Sx, step):  # r: (b - a, m)
+                    yc[a:b] += r @ st.gamma
+                    if return_mse:
+                        rt = solve_triangular(st.C, r.T, lower=True, check_finite=False)
+                        u = solve_triangular(st.G, st.Ft.T @ rt - f[a:b].T, trans="T",
+                                             lower=False, check_finite=False)
+                        v = 1.0 + np.sum(u * u, axis=0) - np.sum(rt * rt, axis=0)
+                        mse[a0 + a:a0 + b, g] = (np.maximum(v, 0.0)[:, None]
+                                                 * (st.sigma2 * self.Y_std_[g] ** 2))
+                y[a0:a0 + len(Xc), g] = yc
 
-        starts = range(0, k, step)
-        if len(starts) >= 4 and self.n_jobs != 1:
-            # blocks in 2 threads (numpy ufuncs and LAPACK release the GIL), BLAS single-threaded
+        starts = range(0, k, outer)
+        if len(starts) >= 2 and self.n_jobs != 1:
+            # outer blocks in 2 threads (numpy ufuncs and LAPACK release the GIL), BLAS
+            # single-threaded
             with blas_single_thread(), ThreadPoolExecutor(max_workers=self.n_jobs or 2) as ex:
                 list(ex.map(block, starts))
         else:
@@ -546,85 +576,189 @@ def blas_single_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
+#: Spline factor in the scaled variable y = SPLINE_ALPHA xi: the cubic branch
+#: 1 - 15 xi^2 + 30 xi^3 is 1 + y^2 (y - SPLINE_C), the other 1.25 (1 - xi)^3 is
+#: SPLINE_K (SPLINE_ALPHA - y)^3, the branch point xi = 0.2 is y = SPLINE_Y02.
+_SPLINE_ALPHA = 30.0 ** (1.0 / 3.0)
+_SPLINE_C = 15.0 / _SPLINE_ALPHA ** 2
+_SPLINE_K = 1.25 / 30.0
+_SPLINE_Y02 = 0.2 * _SPLINE_ALPHA
+#: Elements of the (n, rows, m) work arrays of one block of the product models and expg
+#: (1 MiB; halved for spline and expg, which use two): they stay in a core's L2 cache
+#: through all their passes.  Larger blocks were slower, smaller ones no faster.
+_PRODUCT_BLOCK_ELEMENTS = 1 << 17
+
+
+class CrossCorrelation:
+    """Correlations ``corr(theta, A_i - B_j)`` of blocks of points ``A`` with fixed sites ``B``.
+
+    Parameters
+    ----------
+    corr : str
+        Correlation model name.
+    theta : ndarray
+        Full parameter vector (see :func:`~kriging.correlation.expand_theta`).
+    B : ndarray, shape (m, n)
+        The fixed (training) sites.
+
+    Notes
+    -----
+    Memory stays O(block x m x n) whatever len(A).  gauss and exp use ``cdist`` with
+    weights.  The others form the n coordinate differences of a block at once,
+    ``D[j] = a_j - b_j``, as the batched product ``[a_j, 1] @ [1, -b_j]`` (BLAS; with two
+    exact products the result is the correctly rounded ``a - b``, as numpy's subtraction,
+    about three times faster than its outer broadcast), then make a few whole-array passes
+    over that (n, rows, m) array:
+
+    * lin: ``prod_j max(0, 1 - x_j)``;
+    * spherical and cubic factored, ``2 g = u^2 (2 + x)`` and ``g / 2 = u^2 (0.5 + x)`` with
+      ``u = 1 - x``, ``x = min(xi, 1)``: the correlation is ``(prod u)^2 prod(.) 2^-+n``
+      (two product reductions; the factored form also avoids the cancellation of
+      ``1 - 1.5 x + 0.5 x^3`` near ``x = 1``);
+    * spline in ``y = 30^(1/3) xi``: ``1 + y^2 (y - c)`` everywhere, the other branch only
+      in dimensions where some ``y`` passes the branch point (indexed when few);
+    * expg: ``exp(-sum_j theta_j exp(p log|d_j|))``.
+
+    Clipping at 1 and the spline's second branch are skipped when the coordinate ranges of
+    the block prove that no ``xi`` reaches them (rounding is monotone, so the bound holds
+    for the computed differences).  Values agree with :func:`kriging.correlation` to a few
+    units in the last place of 1.
+    """
+
+    def __init__(self, corr: str, theta: np.ndarray, B: np.ndarray):
+        n = B.shape[1]
+        theta = np.asarray(theta, dtype=float)
+        if corr == "expg" and theta[n] in (1.0, 2.0):
+            # exponent at 1 or 2 (the search often ends on the bound 2): exactly exp or
+            # gauss, whose cdist kernels are several times faster than |d|^p
+            corr, theta = ("exp" if theta[n] == 1.0 else "gauss"), theta[:n]
+        self.corr, self.theta, self.B = corr, theta, B
+        self.m, self.n = B.shape
+        if corr in ("gauss", "exp"):
+            return
+        if corr == "expg":
+            scale = np.ones(n)
+        else:  # the product models work on theta-scaled coordinates
+            scale = theta[:n] * (_SPLINE_ALPHA if corr == "spline" else 1.0)
+        self._scale = scale
+        Bt = B * scale
+        self._bt_lo, self._bt_hi = Bt.min(axis=0), Bt.max(axis=0)
+        self._baug = np.empty((n, 2, self.m))
+        self._baug[:, 0, :] = 1.0
+        self._baug[:, 1, :] = -Bt.T
+        self._local = threading.local()
+
+    def block_rows(self) -> int:
+        """Rows of ``A`` per block that keep the work arrays cache-sized."""
+        if self.corr in ("gauss", "exp"):
+            return max(1, _CHUNK_ELEMENTS // self.m)
+        el = _PRODUCT_BLOCK_ELEMENTS // (2 if self.corr in ("spline", "expg") else 1)
+        return max(4, el // (self.m * self.n))
+
+    def __call__(self, A: np.ndarray) -> np.ndarray:
+        """The (len(A), m) correlation matrix of the points ``A`` (k, n) with the sites."""
+        return next(self.blocks(A, max(1, A.shape[0])))[2]
+
+    def blocks(self, A: np.ndarray, step: int):
+        """Yield ``(a, b, r)``: ``r`` the (b - a, m) correlations of ``A[a:b]``, in blocks of
+        ``step`` rows (an ``r`` may be overwritten after the next one is produced)."""
+        k = A.shape[0]
+        corr, theta, n = self.corr, self.theta, self.n
+        if corr in ("gauss", "exp"):
+            metric = "sqeuclidean" if corr == "gauss" else "cityblock"
+            for a in range(0, k, step):
+                out = cdist(A[a:a + step], self.B, metric, w=theta)
+                np.negative(out, out=out)
+                yield a, min(k, a + step), np.exp(out, out=out)
+            return
+        At = A[:, :n] * self._scale
+        Aaug = np.empty((n, k, 2))
+        Aaug[:, :, 0] = At.T
+        Aaug[:, :, 1] = 1.0
+        starts = np.arange(0, k, step)
+        # largest |difference| in each block and dimension, from the coordinate ranges, and
+        # the dimensions where it may reach the clipping point (1) or the spline's branch
+        bound = np.maximum(np.maximum.reduceat(At, starts, axis=0) - self._bt_lo,
+                           self._bt_hi - np.minimum.reduceat(At, starts, axis=0))
+        over = bound > _SPLINE_Y02 if corr == "spline" else bound >= 1.0
+        any_over = over.any(axis=1).tolist()
+        D, T = self._work(min(k, step))
+        for blk, a in enumerate(starts):
+            b = min(k, a + step)
+            if b - a != D.shape[1]:
+                D, T = self._work(b - a)
+            np.matmul(Aaug[:, a:b], self._baug, out=D)   # D[j] = At[:, j] - Bt[:, j], exactly
+            np.abs(D, out=D)
+            yield a, b, self._product(D, T, over[blk] if any_over[blk] else None)
+
+    def _work(self, rows):
+        """Per-thread work arrays for a block of ``rows`` (kept while the size repeats)."""
+        w = getattr(self._local, "w", None)
+        if w is None or w[0].shape[1] != rows:
+            shape = (self.n, rows, self.m)
+            w = (np.empty(shape), np.empty(shape) if self.corr in ("spline", "expg") else None)
+            self._local.w = w
+        return w
+
+    def _product(self, D, T, over):
+        """Correlations from the absolute (scaled) differences ``D``, overwritten; ``over``
+        (None: none) flags the dimensions that may reach the clipping or branch point."""
+        corr, theta, n = self.corr, self.theta, self.n
+        if corr == "expg":
+            with np.errstate(divide="ignore"):
+                np.log(D, out=D)               # |d|^p = exp(p log|d|): SIMD exp/log beat pow
+            D *= theta[n]
+            np.exp(D, out=D)
+            np.multiply(D, -theta[:n, None, None], out=T)
+            s = np.add.reduce(T, axis=0)
+            return np.exp(s, out=s)
+        if corr == "lin":
+            np.subtract(1.0, D, out=D)
+            if over is not None:
+                np.maximum(D, 0.0, out=D)
+            return np.multiply.reduce(D, axis=0)
+        if corr in ("spherical", "cubic"):
+            if over is not None:
+                np.minimum(D, 1.0, out=D)
+            np.subtract(1.0, D, out=D)         # u
+            out = np.multiply.reduce(D, axis=0)
+            out *= out
+            np.subtract(3.0 if corr == "spherical" else 1.5, D, out=D)   # 2 + x, 0.5 + x
+            out *= np.multiply.reduce(D, axis=0)
+            out *= 0.5 ** n if corr == "spherical" else 2.0 ** n
+            return out
+        if corr != "spline":  # pragma: no cover
+            raise ValueError(corr)
+        # the other branch first (it needs y): only in dimensions the ranges do not clear
+        high = []
+        for j in (np.flatnonzero(over) if over is not None else ()):
+            mask = D[j] > _SPLINE_Y02
+            cnt = np.count_nonzero(mask)
+            if cnt == 0:
+                continue
+            few = cnt * 4 < mask.size          # then only those elements
+            h = D[j][mask] if few else D[j].copy()
+            np.minimum(h, _SPLINE_ALPHA, out=h)
+            np.subtract(_SPLINE_ALPHA, h, out=h)
+            h3 = h * h
+            h3 *= h
+            h3 *= _SPLINE_K                    # 1.25 (1 - xi)^3, 0 for xi >= 1
+            high.append((j, mask, few, h3))
+        np.square(D, out=T)
+        D -= _SPLINE_C
+        T *= D
+        T += 1.0                               # 1 + y^2 (y - c) = 1 - 15 xi^2 + 30 xi^3
+        for j, mask, few, h3 in high:
+            if few:
+                T[j][mask] = h3
+            else:
+                np.copyto(T[j], h3, where=mask)
+        return np.multiply.reduce(T, axis=0)
+
+
 def cross_correlation(corr: str, theta: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Correlations ``corr(theta, A_i - B_j)`` as a (len(A), len(B)) matrix.
 
-    Never builds a (len(A), len(B), n) array: gauss/exp use ``cdist`` with weights, the
-    others accumulate one dimension at a time.  Callers block ``A``.
+    One-off form of :class:`CrossCorrelation` (callers block ``A``).
     """
-    n = A.shape[1]
-    if corr == "expg" and theta[n] in (1.0, 2.0):
-        # exponent at 1 or 2 (the search often ends on the bound 2): exactly exp or gauss,
-        # whose cdist kernels are several times faster than |d|^p
-        corr, theta = ("exp" if theta[n] == 1.0 else "gauss"), theta[:n]
-    if corr == "gauss":
-        out = cdist(A, B, "sqeuclidean", w=theta)
-        np.negative(out, out=out)
-        return np.exp(out, out=out)
-    if corr == "exp":
-        out = cdist(A, B, "cityblock", w=theta)
-        np.negative(out, out=out)
-        return np.exp(out, out=out)
-    tmp = np.empty((A.shape[0], B.shape[0]))
-    if corr == "expg":
-        pw = theta[n]
-        acc = np.zeros_like(tmp)
-        with np.errstate(divide="ignore"):
-            for j in range(n):
-                np.subtract(A[:, j:j + 1], B[None, :, j], out=tmp)
-                np.abs(tmp, out=tmp)
-                np.log(tmp, out=tmp)           # |d|^p = exp(p log|d|): SIMD exp/log beat pow
-                tmp *= pw
-                np.exp(tmp, out=tmp)
-                tmp *= -theta[j]
-                acc += tmp
-        return np.exp(acc, out=acc)
-    # product models: work on theta-scaled coordinates, xi = |theta_j a_j - theta_j b_j|
-    At = A[:, :n] * theta[:n]
-    Bt = B[:, :n] * theta[:n]
-    acc = np.ones_like(tmp)
-    t2 = np.empty_like(tmp)
-    if corr == "spline":
-        t3 = np.empty_like(tmp)
-        low = np.empty(tmp.shape, dtype=bool)
-    for j in range(n):
-        np.subtract(At[:, j:j + 1], Bt[None, :, j], out=tmp)
-        np.abs(tmp, out=tmp)
-        if corr == "lin":
-            np.subtract(1.0, tmp, out=tmp)
-            np.maximum(tmp, 0.0, out=tmp)
-            acc *= tmp
-        elif corr == "spherical":
-            np.minimum(tmp, 1.0, out=tmp)
-            np.multiply(tmp, tmp, out=t2)      # x^2
-            t2 *= -0.5
-            t2 += 1.5                          # 1.5 - 0.5 x^2
-            t2 *= tmp
-            np.subtract(1.0, t2, out=t2)
-            acc *= t2
-        elif corr == "cubic":
-            np.minimum(tmp, 1.0, out=tmp)
-            np.multiply(tmp, -2.0, out=t2)
-            t2 += 3.0                          # 3 - 2x
-            t2 *= tmp
-            t2 *= tmp
-            np.subtract(1.0, t2, out=t2)
-            acc *= t2
-        elif corr == "spline":
-            # 1 - 15x^2 + 30x^3 (x <= 0.2), 1.25 (1 - x)^3 (0.2 < x < 1), 0 (x >= 1)
-            np.minimum(tmp, 1.0, out=tmp)
-            np.subtract(1.0, tmp, out=t2)
-            np.multiply(t2, t2, out=t3)
-            t3 *= t2
-            t3 *= 1.25
-            np.multiply(tmp, -30.0, out=t2)
-            t2 += 15.0
-            t2 *= tmp
-            t2 *= tmp
-            np.subtract(1.0, t2, out=t2)
-            np.less_equal(tmp, 0.2, out=low)
-            np.copyto(t3, t2, where=low)
-            acc *= t3
-        else:  # pragma: no cover
-            raise ValueError(corr)
-    return acc
+    return CrossCorrelation(corr, theta, B)(A)

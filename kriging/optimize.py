@@ -136,8 +136,14 @@ class ParamSpace:
         return np.concatenate(g)
 
 
-def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=None):
-    """L-BFGS-B from each start (in 2 threads when several); scipy results."""
+def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=None,
+            first=None):
+    """L-BFGS-B from each start (in 2 threads when several); scipy results.
+
+    ``f_ref`` is the objective at (about) the starts, for the tolerance (evaluated at the
+    first start if not given); ``first = (f, grad_x)`` already evaluated at the (single)
+    start is used as L-BFGS-B's first evaluation instead of evaluating it again.
+    """
     bounds = space.bounds()
     if f_ref is None or not np.isfinite(f_ref):
         f_ref = lik.value(*space.unpack(x0s[0]))
@@ -147,7 +153,13 @@ def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=No
     gtol = 1e-2 * scale
 
     def run(x0):
+        cache = [(np.array(x0, dtype=float), *first)] if first is not None else []
+
         def fun(x):
+            if cache:
+                xc, fc, gc = cache.pop()
+                if np.array_equal(xc, x):
+                    return fc, gc
             th, eta = space.unpack(x)
             try:
                 f, gt, ge, _ = lik.value_and_grad(th, eta)
@@ -176,7 +188,7 @@ class OptimResult:
     starts: list = field(default_factory=list)   # (x0, final objective, nfev, message)
     at_bounds: list = field(default_factory=list)  # names of parameters on a bound
     n_evals_coarse: int = 0                        # evaluations on the coarse subset
-    optima: list = field(default_factory=list)     # final x of every start
+    optima: list = field(default_factory=list)     # final x of every start, best first
     coarse_starts: list = field(default_factory=list)
 
 
@@ -239,12 +251,30 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
         rc = maximize_likelihood(coarse, space, theta0=theta0, n_starts=n_starts, maxiter=maxiter,
                                  parallel=parallel)
         evals0 = lik.n_evals
-        # the subset's optima from every start, judged on the full data (value only)
-        cands = [space.clip(x) for x in (rc.optima or [space.pack(rc.theta, rc.eta)])]
-        fv = [lik.value(*space.unpack(x)) for x in cands]
-        x0 = cands[int(np.argmin(fv))]
-        if np.isfinite(min(fv)):
-            res = _lbfgsb(lik, space, [x0], maxiter, parallel=False)[0]
+        # the subset's optima from every start (those not within 0.01 of one already
+        # taken), judged on the full data
+        cands = []
+        for x in (rc.optima or [space.pack(rc.theta, rc.eta)]):
+            x = space.clip(x)
+            if all(np.max(np.abs(x - c)) > 0.01 for c in cands):
+                cands.append(x)
+        first = None
+        if len(cands) == 1:
+            # value and gradient at the start, reused as L-BFGS-B's first evaluation
+            th, eta = space.unpack(cands[0])
+            try:
+                f0, gt, ge, _ = lik.value_and_grad(th, eta)
+                first = (f0, space.grad_x(th, gt, eta, ge))
+            except SingularMatrixError:
+                f0 = np.inf
+            fv = [f0]
+        else:
+            fv = [lik.value(*space.unpack(x)) for x in cands]
+        i0 = int(np.argmin(fv))
+        x0 = cands[i0]
+        if np.isfinite(fv[i0]):
+            res = _lbfgsb(lik, space, [x0], maxiter, parallel=False, f_ref=fv[i0],
+                          first=first)[0]
             if float(res.fun) < 1e9:
                 th, eta = space.unpack(res.x)
                 starts = [(x0, float(res.fun), int(res.nfev), str(res.message))]
@@ -311,7 +341,7 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
     th, eta = space.unpack(x)
     out = OptimResult(th, eta, float(f), lik.n_evals - evals0, True, str(res.message), starts,
                       _at_bounds(space, x))
-    out.optima = [r.x for r in results if float(r.fun) < 1e9]
+    out.optima = [r.x for r in sorted(results, key=lambda r: float(r.fun)) if float(r.fun) < 1e9]
     return out
 
 

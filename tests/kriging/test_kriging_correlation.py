@@ -71,3 +71,29 @@ def test_expand_theta_rules():
         expand_theta("gauss", [1, -1, 1], 3)
     with pytest.raises(ValueError, match="unknown correlation"):
         expand_theta("matern", 1.0, 3)
+
+
+@pytest.mark.parametrize("name", CORRELATIONS)
+def test_cross_correlation_blocks_match_formula(name):
+    """The prediction kernel (differences via BLAS, factored products, skipped clipping and
+    spline branch) equals the pairwise formula, whatever the block split."""
+    from kriging.model import CrossCorrelation
+
+    rng = np.random.default_rng(5)
+    n, m = 4, 37
+    B = rng.normal(size=(m, n))
+    A = np.vstack([B[:5], rng.normal(size=(60, n)), 0.02 * rng.normal(size=(30, n))])
+    d = (A[:, None, :] - B[None]).reshape(-1, n)
+    # small theta: every xi below 0.2 (no clipping, one spline branch); large: all branches
+    for scale in (0.02, 0.3, 3.0):
+        th = scale * rng.uniform(0.5, 2.0, n)
+        for p in ((1.0, 1.37, 2.0) if name == "expg" else (None,)):
+            t = th if p is None else np.append(th, p)
+            ref = correlation(name, t, d).reshape(len(A), m)
+            cc = CrossCorrelation(name, t, B)
+            np.testing.assert_allclose(cc(A), ref, rtol=0, atol=4e-15)
+            got = np.empty_like(ref)
+            for a, b, r in cc.blocks(A, 7):
+                got[a:b] = r
+            np.testing.assert_allclose(got, ref, rtol=0, atol=4e-15)
+            assert np.all(cc(A[:5]).diagonal() == 1.0)

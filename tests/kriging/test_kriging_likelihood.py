@@ -189,3 +189,29 @@ def test_coarse_to_fine_search_reaches_the_full_search_optimum():
     # both stop at a log-likelihood gain < ~1e-3 per iteration: psi within ~2 * 0.01 / m
     assert abs(a.objective_[0] - b.objective_[0]) < 2 * 0.01 / 400
     np.testing.assert_allclose(a.predict(X[:20]), b.predict(X[:20]), atol=1e-3 * y.std())
+
+
+def test_shared_pairs_state_reuse_and_default_starts():
+    rng = np.random.default_rng(19)
+    X = rng.uniform(-1, 1, (70, 3))
+    Y = np.column_stack([np.sin(2 * X[:, 0]), X[:, 1] * X[:, 2]]) + 0.01 * rng.normal(size=(70, 2))
+    S, Yn = _norm(X, Y)
+    a = Likelihood(S, Yn[:, :1], regpoly1(S), "gauss")
+    b = Likelihood(S, Yn[:, 1:], regpoly1(S), "gauss", pairs=a)
+    c = Likelihood(S, Yn[:, 1:], regpoly1(S), "gauss")
+    th = np.array([0.5, 1.0, 2.0])
+    assert b.absd is a.absd
+    fb, gb, eb, st = b.value_and_grad(th, 1e-3)
+    fc, gc, ec, _ = c.value_and_grad(th, 1e-3)
+    assert fb == fc and np.array_equal(gb, gc) and eb == ec
+    assert b.state(th, 1e-3) is st and b.state(th, 2e-3) is not st
+    assert b.state(th, 2e-3).objective == c.factor(th, 2e-3).objective
+    # default starts: 2 for a shared theta, 1 per output group (explicit values win)
+    k1 = Kriging(corr="gauss", nugget="estimate").fit(X, Y)
+    k2 = Kriging(corr="gauss", nugget="estimate", theta_per_output=True).fit(X, Y)
+    k3 = Kriging(corr="gauss", nugget="estimate", theta_per_output=True, n_starts=2).fit(X, Y)
+    assert len(k1.optim_[0].starts) == 2
+    assert [len(r.starts) for r in k2.optim_] == [1, 1]
+    assert [len(r.starts) for r in k3.optim_] == [2, 2]
+    with pytest.raises(ValueError, match="n_starts"):
+        Kriging(n_starts=0).fit(X, Y)
