@@ -583,10 +583,14 @@ _SPLINE_ALPHA = 30.0 ** (1.0 / 3.0)
 _SPLINE_C = 15.0 / _SPLINE_ALPHA ** 2
 _SPLINE_K = 1.25 / 30.0
 _SPLINE_Y02 = 0.2 * _SPLINE_ALPHA
-#: Elements of the (n, rows, m) work arrays of one block of the product models and expg
-#: (1 MiB; halved for spline and expg, which use two): they stay in a core's L2 cache
-#: through all their passes.  Larger blocks were slower, smaller ones no faster.
-_PRODUCT_BLOCK_ELEMENTS = 1 << 17
+#: Elements of the (n, rows, m) work array of one block: small enough to stay in a core's L2
+#: cache through all the passes, large enough that the per-block Python work does not hold
+#: the GIL the other thread waits for.  Measured on 2 cores (m = 500, n = 6, 100,000 points,
+#: predictions/s by the budget as a multiple of 2^17): lin 430k/470k/443k/355k, spherical
+#: 281k/324k/312k/263k, cubic 265k/298k/292k/257k at 1/1.5/2/3; spline, which keeps two
+#: arrays, 193k/227k/254k/227k at 0.5/0.75/1/1.5 per array.  expg (two arrays) as before.
+_PRODUCT_BLOCK_ELEMENTS = {"lin": 3 << 16, "spherical": 3 << 16, "cubic": 3 << 16, "spline": 1 << 17,
+                           "expg": 1 << 16}
 
 
 class CrossCorrelation:
@@ -652,8 +656,7 @@ class CrossCorrelation:
         """Rows of ``A`` per block that keep the work arrays cache-sized."""
         if self.corr in ("gauss", "exp"):
             return max(1, _CHUNK_ELEMENTS // self.m)
-        el = _PRODUCT_BLOCK_ELEMENTS // (2 if self.corr in ("spline", "expg") else 1)
-        return max(4, el // (self.m * self.n))
+        return max(4, _PRODUCT_BLOCK_ELEMENTS[self.corr] // (self.m * self.n))
 
     def __call__(self, A: np.ndarray) -> np.ndarray:
         """The (len(A), m) correlation matrix of the points ``A`` (k, n) with the sites."""
