@@ -61,10 +61,14 @@ def rmse(P, T) -> float:
     return float(np.sqrt(np.mean((np.asarray(P) - T) ** 2)))
 
 
-def predict_rate(model, Xp) -> float:
-    t = time.perf_counter()
-    model.predict(Xp)
-    return Xp.shape[0] / (time.perf_counter() - t)
+def predict_rate(model, Xp, repeat: int = 3) -> float:
+    """Points per second, best of ``repeat`` calls (the first also starts the thread pool)."""
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        model.predict(Xp)
+        best = min(best, time.perf_counter() - t)
+    return Xp.shape[0] / best
 
 
 def row(name, fit_s, evals, err, rate, noise=None, note=""):
@@ -110,6 +114,13 @@ def main(argv=None):
         row(f"ours {c} est", k.fit_time_, k.n_evals_, rmse(k.predict(Xt), Et), predict_rate(k, Xp),
             float(np.sqrt(k.noise_variance_.mean())),
             "bounds: " + ",".join(b.replace("log ", "") for b in k.at_bounds_) if k.at_bounds_ else "")
+    # the compact-support models with a theta that puts most pairs beyond their first piece
+    # (spline's second branch, clipping at 1): the ranges no longer let the kernel skip it
+    for c in ("spherical", "spline"):
+        k0 = Kriging(corr=c, regr=1, nugget="estimate").fit(X, Y)
+        k = Kriging(corr=c, regr=1, theta=8 * k0.theta_, optimize=False).fit(X, Y)
+        row(f"ours {c} theta x8", 0.0, 0, rmse(k.predict(Xt), Et), predict_rate(k, Xp), None,
+            "prediction with every branch (not a fit)")
     # like for like with scikit-learn's per-output GPR (constant mean, own kernel per output)
     k = Kriging(corr="gauss", regr=0, nugget="estimate", theta_per_output=True).fit(X, Y)
     ours_po = rmse(k.predict(Xt), Et)

@@ -685,6 +685,8 @@ class CrossCorrelation:
                            self._bt_hi - np.minimum.reduceat(At, starts, axis=0))
         over = bound > _SPLINE_Y02 if corr == "spline" else bound >= 1.0
         any_over = over.any(axis=1).tolist()
+        # spline: whether some y may reach alpha (xi = 1), where its other branch is clipped
+        clip = (bound >= _SPLINE_ALPHA).any(axis=1).tolist() if corr == "spline" else any_over
         D, T = self._work(min(k, step))
         for blk, a in enumerate(starts):
             b = min(k, a + step)
@@ -692,7 +694,14 @@ class CrossCorrelation:
                 D, T = self._work(b - a)
             np.matmul(Aaug[:, a:b], self._baug, out=D)   # D[j] = At[:, j] - Bt[:, j], exactly
             np.abs(D, out=D)
-            yield a, b, self._product(D, T, over[blk] if any_over[blk] else None)
+            yield a, b, self._product(D, T, over[blk] if any_over[blk] else None, clip[blk])
+
+    def _spare(self, shape):
+        """A third per-thread work array (the spline's other branch, when a block needs it)."""
+        w = getattr(self._local, "spare", None)
+        if w is None or w.shape != shape:
+            w = self._local.spare = np.empty(shape)
+        return w
 
     def _work(self, rows):
         """Per-thread work arrays for a block of ``rows`` (kept while the size repeats)."""
@@ -703,9 +712,10 @@ class CrossCorrelation:
             self._local.w = w
         return w
 
-    def _product(self, D, T, over):
+    def _product(self, D, T, over, clip=True):
         """Correlations from the absolute (scaled) differences ``D``, overwritten; ``over``
-        (None: none) flags the dimensions that may reach the clipping or branch point."""
+        (None: none) flags the dimensions that may reach the clipping or branch point;
+        ``clip`` (spline) whether some may reach xi = 1."""
         corr, theta, n = self.corr, self.theta, self.n
         if corr == "expg":
             with np.errstate(divide="ignore"):
@@ -732,30 +742,24 @@ class CrossCorrelation:
             return out
         if corr != "spline":  # pragma: no cover
             raise ValueError(corr)
-        # the other branch first (it needs y): only in dimensions the ranges do not clear
-        high = []
-        for j in (np.flatnonzero(over) if over is not None else ()):
-            mask = D[j] > _SPLINE_Y02
-            cnt = np.count_nonzero(mask)
-            if cnt == 0:
-                continue
-            few = cnt * 4 < mask.size          # then only those elements
-            h = D[j][mask] if few else D[j].copy()
-            np.minimum(h, _SPLINE_ALPHA, out=h)
-            np.subtract(_SPLINE_ALPHA, h, out=h)
-            h3 = h * h
-            h3 *= h
-            h3 *= _SPLINE_K                    # 1.25 (1 - xi)^3, 0 for xi >= 1
-            high.append((j, mask, few, h3))
+        # 1 + y^2 (y - c) = 1 - 15 xi^2 + 30 xi^3 everywhere
         np.square(D, out=T)
         D -= _SPLINE_C
         T *= D
-        T += 1.0                               # 1 + y^2 (y - c) = 1 - 15 xi^2 + 30 xi^3
-        for j, mask, few, h3 in high:
-            if few:
-                T[j][mask] = h3
-            else:
-                np.copyto(T[j], h3, where=mask)
+        T += 1.0
+        # the other branch where the ranges do not rule it out: the two cubics differ by
+        # exactly 31.25 (xi - 0.2)^3, so the spline is their minimum, 1.25 (1 - xi)^3 beyond
+        # 0.2, and that branch taken from min(xi, 1) is 0 from xi = 1 on: no masks, whole
+        # arrays (the first branch below 0.2 is kept to rounding)
+        if over is not None:
+            W = self._spare(D.shape)
+            np.subtract(_SPLINE_ALPHA - _SPLINE_C, D, out=W)      # alpha - y (D holds y - c)
+            if clip:
+                np.maximum(W, 0.0, out=W)
+            np.square(W, out=D)
+            W *= D
+            W *= _SPLINE_K                                      # 1.25 (1 - min(xi, 1))^3
+            np.minimum(T, W, out=T)
         return np.multiply.reduce(T, axis=0)
 
 
