@@ -336,19 +336,29 @@ class Document:
             line = lines[li]
             origs.append(line)
             tokens.extend(line[s:e] for s, e in spans)
-        texts = iter(format_many(values, tokens))
+        texts = format_many(values, tokens)
+        k = 0
         for (li, spans), orig in zip(items, origs):
-            out, pos, edits = [], 0, {}
-            for s, e in spans:
-                t = next(texts)
-                out.append(orig[pos:s])
-                out.append(t)
-                pos = e
-                if t != orig[s:e]:
-                    edits[s] = (e, t)
-            if edits:
+            if len(spans) == 3:      # X, Y, Z of a position: one expression
+                (s1, e1), (s2, e2), (s3, e3) = spans
+                t1, t2, t3 = texts[k:k + 3]
+                k += 3
+                edits = {s: (e, t) for s, e, t in ((s1, e1, t1), (s2, e2, t2), (s3, e3, t3)) if t != orig[s:e]}
+                new = f"{orig[:s1]}{t1}{orig[e1:s2]}{t2}{orig[e2:s3]}{t3}{orig[e3:]}"
+            else:
+                out, pos, edits = [], 0, {}
+                for s, e in spans:
+                    t = texts[k]
+                    k += 1
+                    out.append(orig[pos:s])
+                    out.append(t)
+                    pos = e
+                    if t != orig[s:e]:
+                        edits[s] = (e, t)
                 out.append(orig[pos:])
-                lines[li] = "".join(out)
+                new = "".join(out)
+            if edits:
+                lines[li] = new
                 edits_of[li] = edits
                 orig_of[li] = orig
 

@@ -87,6 +87,7 @@ def format_like(value: float, original: str, min_decimals: int = MIN_DECIMALS) -
 
 
 _FIXED = re.compile(r"-?(?:\d+\.\d*|\.\d+)\Z")
+_ALL_FIXED = re.compile(r"(?:-?+(?:\d++\.\d*+|\.\d++)\n)*+-?+(?:\d++\.\d*+|\.\d++)")   # joined by newlines
 
 
 def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str]:
@@ -102,18 +103,26 @@ def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str
     if len(vals) < 32:       # a few numbers: numpy's per-call cost is more than it saves
         return [format_like(v, o, min_decimals) for v, o in zip(vals.tolist(), originals)]
     out: list = [None] * len(vals)
-    fast, dec, capped = [], [], []
-    fixed = _FIXED.match
-    for i, o in enumerate(originals):
-        if fixed(o):
-            s = o.lstrip("-0.")
-            fast.append(i)
-            dec.append(len(o) - o.index(".") - 1)
-            capped.append(len(s) - ("." in s) <= 9)
-        else:
-            out[i] = format_like(vals[i], o, min_decimals)
-    if not fast:
-        return out
+    if _ALL_FIXED.fullmatch("\n".join(originals)):
+        # all fixed point (the usual case): decimals and significant digits by numpy
+        arr = np.array(originals)
+        dec = np.char.str_len(arr) - np.char.find(arr, ".") - 1
+        s = np.char.lstrip(arr, "-0.")
+        capped = np.char.str_len(s) - (np.char.find(s, ".") >= 0) <= 9
+        fast = list(range(len(vals)))
+    else:
+        fast, dec, capped = [], [], []
+        fixed = _FIXED.match
+        for i, o in enumerate(originals):
+            if fixed(o):
+                s = o.lstrip("-0.")
+                fast.append(i)
+                dec.append(len(o) - o.index(".") - 1)
+                capped.append(len(s) - ("." in s) <= 9)
+            else:
+                out[i] = format_like(vals[i], o, min_decimals)
+        if not fast:
+            return out
     v = vals[fast]
     if not np.all(np.isfinite(v)):
         raise ValueError(f"cannot write non-finite value {v[~np.isfinite(v)][0]!r}")
@@ -125,11 +134,20 @@ def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str
     d = np.maximum(np.asarray(dec), min_decimals)
     d = np.where(capped, np.maximum(min_decimals, np.minimum(d, 9 - nint)), d).astype(int)
     fast = np.asarray(fast)
+    # '-0.0000' is written '0.0000': only negative values below one unit of the last decimal
+    tiny = np.signbit(v) & (v > -(10.0 ** -d.astype(float)))   # -0.0 included
     for dv in np.unique(d).tolist():
         sel = np.flatnonzero(d == dv)
         texts = (("%." + str(dv) + "f|") * len(sel) % tuple(v[sel].tolist())).split("|")
-        for i, s in zip(fast[sel].tolist(), texts):
-            out[i] = s[1:] if s[0] == "-" and float(s) == 0.0 else s
+        idx = fast[sel].tolist()
+        for k in np.flatnonzero(tiny[sel]).tolist():
+            s = texts[k]
+            if float(s) == 0.0:
+                texts[k] = s[1:]
+        if len(idx) == len(out):      # one spelling style for all: the list as it is
+            return texts[:-1]
+        for i, s in zip(idx, texts):
+            out[i] = s
     return out
 
 

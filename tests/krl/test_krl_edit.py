@@ -135,6 +135,16 @@ def test_format_many_spells_as_format_like(pairs):
     assert format_many(vals, origs) == [format_like(v, o) for o, v in pairs]
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.from_regex(r"\A-?(0|[1-9][0-9]{0,6})\.[0-9]{0,9}\Z"),
+                          st.floats(-1e8, 1e8, allow_nan=False)), min_size=32, max_size=300))
+def test_format_many_all_fixed_point_path(pairs):
+    """Only fixed-point spellings (what the controller writes): the whole-array path."""
+    origs = [o for o, _ in pairs]
+    vals = [v for _, v in pairs]
+    assert format_many(vals, origs) == [format_like(v, o) for o, v in pairs]
+
+
 def test_format_int_like():
     assert format_int_like(2, "'B010'") == "'B010'"
     assert format_int_like(35, "'B000010'") == "'B100011'"
