@@ -208,8 +208,7 @@ def status_turn(robot: RobotModel, axes_rad: np.ndarray, table: "str | DHTable" 
     axes = np.atleast_2d(np.asarray(axes_rad, dtype=float))
     tab = robot.table(table)
     q = robot.joint_from_axes(axes)
-    rot1, pos1 = fk_dh(tab, q, upto=1)
-    rot4, pw = fk_dh(tab, q, upto=4)
+    _, pw = fk_dh(tab, q, upto=4)
     # x of the wrist point in the A1 frame, measured from the A1 axis (not from A2)
     theta1 = q[:, 0] + tab.theta[0]
     x_a1 = pw[:, 0] * np.cos(theta1) + pw[:, 1] * np.sin(theta1)
@@ -246,11 +245,12 @@ def _choose_turns(robot: RobotModel, axes: np.ndarray, turn, near: np.ndarray):
         if turn is not None:
             t_arr = np.broadcast_to(np.asarray(turn, dtype=int), base.shape)
             want_neg = ((t_arr >> i) & 1).astype(bool)
-            sign_ok = np.where(want_neg[:, None], cands < 0, cands >= 0)
+            sign_ok = (cands < 0) == want_neg[:, None]     # NaN candidates are never inside
             # an axis exactly at 0 may be written with either sign bit; T < 0: no Turn given
             sign_ok |= (np.abs(cands) < 1e-12) | (t_arr < 0)[:, None]
             good = inside & sign_ok
-            missing = ~np.any(good, axis=1) & np.any(inside, axis=1)
+            # (column ORs: a reduction over an axis of length 3 costs more than the three)
+            missing = ~(good[:, 0] | good[:, 1] | good[:, 2]) & (inside[:, 0] | inside[:, 1] | inside[:, 2])
             if hi[i] - lo[i] >= 2 * np.pi:
                 turn_ok &= ~missing
             good = np.where(missing[:, None], inside, good)
