@@ -141,6 +141,7 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
     first_use: dict = {}
     branch_of: dict = {}   # decl -> {status: motion label} of its Cartesian uses
     motions_of: dict = {}  # decl -> motions of all its uses
+    uses_of: dict = {}     # decl -> its uses (Target), the first one is edited
     status_l = status.tolist()
     for i, t in enumerate(targets):
         key = t.decl or f"{t.file}:{t.name}:{t.line}:{t.col}"
@@ -150,9 +151,11 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
             rep = reports[key] = TargetReport(t.name, t.file, t.line, t.kind, [label], t.tool, t.base)
             first_use[key] = i
             motions_of[key] = [t.motion]
+            uses_of[key] = [t]
         else:
             rep.uses.append(label)
             motions_of[key].append(t.motion)
+            uses_of[key].append(t)
         if t.compensable:
             if t.kind in _CARTESIAN:
                 b = branch_of.get(key)
@@ -260,6 +263,8 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
                 rep.warnings.extend(near[j])
         if edit_targets:
             set_xyz_many(edit_targets, xyz_all[edit_rows])
+            for j in edit_rows:
+                _share_values(uses_of[ks[j]], ("X", "Y", "Z", "T"))
 
     # ---------------------------------------------------------------- axis targets
     groups = {}
@@ -287,6 +292,7 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
                 unreachable.append(rep)
                 continue
             t.set_axes(np.degrees(res.axes_rad[j]))
+            _share_values(uses_of[k], AXIS_NAMES)
             rep.compensated = True
             rep.result = [float(v) for v in t.axes_deg()]
             rep.correction_mm = float(np.linalg.norm(res.error_mm[j]))
@@ -301,6 +307,18 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
         more = f" (and {len(unreachable) - 1} more)" if len(unreachable) > 1 else ""
         raise InputError(f"{r.where}: target {r.name} {r.warnings[-1]}{more}; use --allow-skip to keep it unchanged")
     return ProgramCompensation(list(reports.values()), unreachable)
+
+
+AXIS_NAMES = ("A1", "A2", "A3", "A4", "A5", "A6")
+
+
+def _share_values(uses: list, names) -> None:
+    """The other uses of an edited literal read its new values too (the first use was edited)."""
+    if len(uses) < 2:
+        return
+    new = {k: v for k, v in uses[0].values.items() if k in names}
+    for u in uses[1:]:
+        u.values.update(new)
 
 
 def _put(a: np.ndarray, mask: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -64,8 +64,8 @@ def _param_json(p) -> dict:
               help="A calibration leaving a larger RMS residual on the points is implausible (wrong frame, "
               "tool or robot?) and is not written without --force.")
 @click.option("--force", is_flag=True,
-              help="Write the description even when the fit did not converge, leaves more than --max-rms, or "
-              "makes the held-out points worse.")
+              help="Write the description even when it leaves more than --max-rms on the points or makes the "
+              "held-out points worse (by more than 10 % and 0.01 mm RMS).")
 @json_option()
 def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_out, fix_tool, max_rms, force,
             as_json):
@@ -102,9 +102,11 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         held = residual_stats(res.predict(model, h.axes_rad) - h.xyz_mm)
         start_pos = _start_prediction(model, h.axes_rad, tool_mat[:3, 3], res, tracker)
         held_before = residual_stats(start_pos - h.xyz_mm)
-    problems = _implausible(res, train, held, held_before, max_rms)
+    problems = _implausible(train, held, held_before, max_rms)
     if problems and not force:
         raise InputError(f"{meas}: calibration not written: {'; '.join(problems)} (--force writes it anyway)")
+    # a fit that stopped early may still be good: the checks above judge it
+    warnings = problems + ([] if res.success else [f"the fit did not converge ({res.message})"])
     calibrated = res.robot(model, tool_mat)
     src = f"postproc calibrate {Path(meas).name}: {len(m)} points, RMS {train['rms_mm']:.4f} mm"
     atomic_write_text(output, dump_robot_toml(calibrated, actual_source=src))
@@ -124,11 +126,11 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         "tool_mm": {"x": res.tool_offset_mm[0], "y": res.tool_offset_mm[1], "z": res.tool_offset_mm[2]},
         "base": (dict(zip("xyzabc", map(float, matrix_to_frame(res.base)))) if tracker else None),
         "converged": res.success,
-        "warnings": problems,
+        "warnings": warnings,
         "output": str(output),
         "notes": list(res.notes),
     }
-    for w in problems:    # only with --force: written although implausible
+    for w in warnings:    # written anyway (--force, or a fit that stopped early but passed the checks)
         click.echo(f"postproc: warning: {w}", err=True)
     if as_json:
         echo_json(out)
@@ -154,15 +156,18 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
     click.echo(f"  written to {output}")
 
 
-def _implausible(res, train: dict, held: dict | None, held_before: dict | None, max_rms: float) -> list[str]:
-    """Why the calibrated geometry should not be trusted (empty when it is plausible)."""
+def _implausible(train: dict, held: dict | None, held_before: dict | None, max_rms: float) -> list[str]:
+    """Why the calibrated geometry should not be trusted (empty when it is plausible).
+
+    Worse held-out points count beyond their noise: more than 10 % and 0.01 mm RMS above
+    the uncalibrated residual (an already accurate robot may lose a hair to noise).
+    """
     out = []
-    if not res.success:
-        out.append(f"the fit did not converge ({res.message})")
     if train["rms_mm"] > max_rms:
         out.append(f"it leaves {train['rms_mm']:.3f} mm RMS on the points (more than --max-rms {max_rms:g} mm: "
                    "points in another frame, another tool or another robot?)")
-    if held is not None and held_before is not None and held["rms_mm"] > held_before["rms_mm"]:
+    if (held is not None and held_before is not None
+            and held["rms_mm"] > max(1.1 * held_before["rms_mm"], held_before["rms_mm"] + 0.01)):
         out.append(f"the held-out points get worse ({held_before['rms_mm']:.3f} -> {held['rms_mm']:.3f} mm RMS)")
     return out
 

@@ -417,7 +417,7 @@ class _Parser:
         for li, line in enumerate(lines):
             mode = self.mode
             if mode == "dat":
-                if (m := fast_decl(line)) is not None:
+                if (m := fast_decl(line)) is not None and m.group(3).upper() not in ("STRUC", "ENUM"):
                     stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
                     continue
             elif mode == "def" and (m := fast_assign(line)) is not None and m.group(1).upper() not in _RESERVED:
@@ -664,6 +664,8 @@ class _Parser:
         if kw in MOTIONS:
             st = Stmt("motion", kw, li, col0, code)
         elif kw in _OPEN:
+            if top[2] is None:
+                self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
             if kw == "IF" and not _THEN.match(code, pos):
                 self.err(li, len(code.rstrip()), "expected THEN at the end of the IF condition")
             st = Stmt("block", kw, li, col0, code)

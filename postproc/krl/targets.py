@@ -67,6 +67,7 @@ __all__ = ["Target", "FrameRef", "resolve_targets", "frames_of", "set_xyz_many",
 POSITION_TYPES = frozenset({"E6POS", "POS", "FRAME", "E6AXIS", "AXIS"})
 _CART = frozenset({"E6POS", "POS", "FRAME"})
 _AXIS_SET = frozenset(AXIS_FIELDS)
+_XYZ_FIELDS = frozenset("XYZ")
 _POS_SET = frozenset(POS_FIELDS)
 _EYE = np.eye(4)
 _EYE.setflags(write=False)
@@ -970,17 +971,23 @@ class _Resolver:
             elif agg.all_decimal and fields.keys() >= (_POS_SET if kind in _CART else _AXIS_SET):
                 pass    # every field there and a number: nothing to report
             else:
-                missing, bad = [], []
+                missing, bad, ints = [], [], []
+                edited = _XYZ_FIELDS if kind in _CART else _AXIS_SET    # the fields compensation rewrites
                 for k in (POS_FIELDS if kind in _CART else AXIS_FIELDS):
                     t = fields.get(k)
                     if t is None:
                         missing.append(k)
-                    elif t[0] not in _NUMSTART and t[0] != "'":
+                    elif t[0] == "'":
+                        if k in edited:
+                            ints.append(k)
+                    elif t[0] not in _NUMSTART:
                         bad.append(k)
                 if bad:
                     reason = f"{', '.join(bad)} not written as literal numbers"
                 elif missing:
                     reason = f"partial aggregate (no {', '.join(missing)})"
+                elif ints:
+                    reason = f"{', '.join(ints)} written as binary/hex integers (a REAL cannot be written back so)"
         if reason is None and state.ipo[0] != "#BASE":
             reason = state.ipo[1] or f"$IPO_MODE {state.ipo[0]} (external TCP)"
         if reason is None:

@@ -109,3 +109,28 @@ def test_ptp_whose_compensation_crosses_a6_zero_gets_its_turn_bit_rewritten(kr50
     new = load_program(tmp_path / "out" / "flip.src", config=folder / "$config.dat").targets
     xp1 = next(x for x in new if x.name == "XP1")
     assert xp1.turn == t[0] ^ (1 << 5) and xp1.status == s[0]
+
+
+def test_every_use_of_a_shared_literal_reads_the_written_values(kr500, geometric_cell, fitted):
+    """XP1 reached twice: one compensated literal; both uses read the numbers written to the file."""
+    from postproc.errormodel import ErrorModel
+    from postproc.krl import parse
+    from postproc.program_compensation import compensate_program
+
+    src_path = geometric_cell["src"]
+    folder = src_path.parent
+    prog = load_program(src_path, config=folder / "$config.dat")
+    # a second PTP to XP1 (its own S and T: the same branch) after the program's last point
+    prog.src = parse(src_path.read_bytes().replace(b"\r\nEND", b"\r\nPTP XP1\r\nEND", 1), str(src_path))
+    prog._targets = None
+    uses = [t for t in prog.targets if t.name == "XP1" and t.motion]
+    assert len(uses) == 2 and all(u.compensable for u in uses)
+    before = [uses[0].values[k] for k in "XYZ"]
+    res = compensate_program(prog, ErrorModel.load(fitted), kr500, with_mse=False)
+    assert next(r for r in res.reports if r.name == "XP1").compensated
+    written = parse(prog.dat.dump(), "x.dat")
+    now = [float(written.aggregate(written.data["XP1"].value).texts[k]) for k in "XYZ"]
+    assert now != before
+    # both uses hold the compensated values (as computed; the file has them to its 1e-4 mm)
+    assert [uses[1].values[k] for k in "XYZ"] == [uses[0].values[k] for k in "XYZ"]
+    np.testing.assert_allclose([uses[1].values[k] for k in "XYZ"], now, atol=0.5e-4)

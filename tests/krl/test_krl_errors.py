@@ -27,6 +27,10 @@ CASES = {
     "IF without ENDIF": (b"DEF bad( )\r\nIF $IN[1] THEN\r\n  PTP XP1\r\nEND\r\n", 4, 1, "expected ENDIF"),
     "IF without THEN": (b"DEF bad( )\r\nIF $IN[1]\r\nENDIF\r\nEND\r\n", 2, 10, "expected THEN"),
     "truncated mid-line": (b"DEF bad( )\r\n  PTP XP1\r\nEN", 3, 1, "expected a statement"),
+    "block before the first CASE": (b"DEF bad( )\r\nSWITCH N\r\n  IF A THEN\r\n  ENDIF\r\nENDSWITCH\r\nEND\r\n",
+                                    3, 3, "expected CASE or DEFAULT after SWITCH"),
+    "statement before the first CASE": (b"DEF bad( )\r\nSWITCH N\r\n  X=1\r\nENDSWITCH\r\nEND\r\n",
+                                        3, 3, "expected CASE or DEFAULT after SWITCH"),
 }
 
 

@@ -243,3 +243,27 @@ def test_approximation_clauses_and_operands():
                    ("PTP", "XP2", None)]
     assert all(t.compensable for t in uses)
     assert uses[1].status == 6 and uses[1].turn == 50 and uses[1].values["X"] == 1.0
+
+
+def test_binary_or_hex_coordinates_are_not_compensable():
+    """An integer literal 'H10' for X is valid KRL, but a compensated REAL cannot be written so."""
+    src = krl.parse(b"DEF p( )\n$TOOL=TOOL_DATA[1]\n$BASE=BASE_DATA[2]\n"
+                    b"PTP {X 'H10',Y 2.0,Z 3.0,A 'B0',B 0.0,C 0.0}\nPTP {X 1.0,Y 2.0,Z 3.0,A 'B0',B 0.0,C 0.0}\n"
+                    b"PTP {A1 'H0',A2 -90.0,A3 90.0,A4 0.0,A5 30.0,A6 0.0}\nEND\n", "p.src")
+    cfg = krl.parse((SAMPLES / "$config.dat").read_bytes(), "$config.dat")
+    ts = [t for t in krl.resolve_targets(src, None, cfg) if t.motion]
+    assert not ts[0].compensable and "X written as binary/hex integers" in ts[0].reason
+    assert ts[1].compensable and ts[1].values["A"] == 0.0       # A is not rewritten: 'B0' is fine there
+    assert not ts[2].compensable and "A1 written as binary/hex integers" in ts[2].reason
+
+
+def test_target_fields_in_the_order_the_resolver_builds_them():
+    """The resolver's hot path builds Target positionally: this order is that contract."""
+    from dataclasses import fields
+
+    from postproc.krl.targets import Target
+
+    assert [f.name for f in fields(Target)][:26] == [
+        "index", "name", "file", "line", "col", "motion", "motion_file", "motion_line", "kind", "_values", "status",
+        "turn", "tool", "base", "tool_matrix", "base_matrix", "robroot_matrix", "compensable", "reason", "prev",
+        "decl", "approx", "routine", "doc", "_agg", "_li"]
