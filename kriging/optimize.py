@@ -15,7 +15,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .errors import FitError, SingularMatrixError
 from .likelihood import Likelihood
@@ -166,6 +165,8 @@ def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=No
             except SingularMatrixError:
                 return 1e10, np.zeros_like(x)
             return f, space.grad_x(th, gt, eta, ge)
+
+        from scipy.optimize import minimize   # here: scipy.optimize costs 0.2 s at every start-up
 
         return minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
                         options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 20})
