@@ -241,10 +241,7 @@ def fit_circle(
 
     def resid(x):
         n, cen, r = unpack(x)
-        d = pts - cen[tidx]
-        ax = d @ n
-        rad = np.linalg.norm(d - ax[:, None] * n, axis=1) - r[tidx]
-        return np.concatenate([ax, rad])
+        return _coaxial_residuals(pts, tidx, n, cen, r)
 
     x0 = np.concatenate([[0.0, 0.0, 0.0, 0.0], w0, radii0])
     scale = max(float(np.max(radii0)), 1.0)
@@ -294,6 +291,14 @@ def fit_circle(
     )
 
 
+def _coaxial_residuals(pts, tidx, normal, centres, radii) -> np.ndarray:
+    """Axial offsets, then radial misfits, of points ``pts`` on circles ``tidx`` (one normal)."""
+    d = pts - centres[tidx]
+    ax = d @ normal
+    rad = np.linalg.norm(d - ax[:, None] * normal, axis=1) - radii[tidx]
+    return np.concatenate([ax, rad])
+
+
 def _covariance(pts, tidx, n, cen, radii, sigma) -> np.ndarray:
     """Covariance of (mean centre, normal) and radius std at the solution (Gauss–Newton)."""
     n_t = len(radii)
@@ -306,10 +311,7 @@ def _covariance(pts, tidx, n, cen, radii, sigma) -> np.ndarray:
         nn = nn / np.linalg.norm(nn)
         base = cm + x[2] * e1 + x[3] * e2
         c = base[None] + (w + x[4:4 + n_t])[:, None] * n
-        d = pts - c[tidx]
-        ax = d @ nn
-        rad = np.linalg.norm(d - ax[:, None] * nn, axis=1) - (radii + x[4 + n_t:])[tidx]
-        return np.concatenate([ax, rad])
+        return _coaxial_residuals(pts, tidx, nn, c, radii + x[4 + n_t:])
 
     p = 4 + 2 * n_t
     h = 1e-6 * np.concatenate([[1e-3, 1e-3], np.ones(p - 2)])
