@@ -417,7 +417,7 @@ class _Parser:
         for li, line in enumerate(lines):
             mode = self.mode
             if mode == "dat":
-                if (m := fast_decl(line)) is not None and m.group(3).upper() not in ("STRUC", "ENUM"):
+                if (m := fast_decl(line)) is not None:
                     stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
                     continue
             elif mode == "def" and (m := fast_assign(line)) is not None and m.group(1).upper() not in _RESERVED:
@@ -554,7 +554,9 @@ class _Parser:
             self.err(li, col0, "expected DEF or DEFFCT (code outside a routine)")
         self.err(li, col0, "expected DEF, DEFFCT or DEFDAT")
 
-    def decl(self, li, code, col0, m, tname, name, dims, has_value, is_global, where):
+    def decl(self, li, code, col0, m, tname, name, dims, has_value, is_global, where, value_start=None):
+        """A declaration; its value (``has_value``) starts at ``value_start`` (default: where
+        the match ``m`` ends)."""
         doc = self.doc
         t = tname.upper()
         if t in ("STRUC", "ENUM"):
@@ -566,7 +568,7 @@ class _Parser:
         if prev is not None and prev.decl is not None and where != "src":
             self.err(li, col0, f"one declaration of {name}, found a second one (first at line {prev.decl.line})")
         if has_value:
-            vs = m.end()
+            vs = m.end() if value_start is None else value_start
             ve = len(code.rstrip())
             if ve <= vs:
                 self.err(li, vs, "expected a value after '='")
@@ -599,18 +601,9 @@ class _Parser:
 
     def dat_decl(self, li, line, m):
         """``DECL [GLOBAL] TYPE NAME={flat aggregate}`` matched by ``_DAT_DECL`` (no comment,
-        no nested braces, no array): what :meth:`decl` records, without the general path."""
-        doc = self.doc
-        name = m.group(4)
-        key = name.upper()
-        col0 = m.start(1)
-        prev = doc.data.get(key)
-        if prev is not None and prev.decl is not None:
-            self.err(li, col0, f"one declaration of {name}, found a second one (first at line {prev.decl.line})")
-        t = m.group(3).upper()
-        st = Stmt("decl", "DECL", li, col0, line.rstrip("\r\n"), (t, name))
-        doc.data[key] = DataEntry(name, t, None, st, ValueRef(li, m.start(5), m.end(5)), is_global=m.group(2) is not None)
-        return st
+        no nested braces, no array): :meth:`decl` without the general path's steps."""
+        return self.decl(li, line.rstrip("\r\n"), m.start(1), m, m.group(3), m.group(4), None, True,
+                         m.group(2) is not None, "dat", value_start=m.start(5))
 
     def dat_statement(self, li, code, kw, col0, pos, is_global):
         doc = self.doc

@@ -222,3 +222,10 @@ def test_plain_assignment_fast_path_agrees_with_the_general_path(lhs, eq, rhs, n
     finally:
         document._PLAIN_ASSIGN = saved
     assert fast == general
+
+
+@pytest.mark.parametrize("line", ["DECL STRUC FOO={X 1}", "DECL GLOBAL E6POS XP1={X 1,Y 2}", "DECL E6POS XP1={ }",
+                                  "decl frame F1={x 1}\t"])
+def test_fast_paths_agree_on_odd_declarations(line):
+    fast, general = _both_paths(f"DEFDAT t\r\n{line}\r\nENDDAT\r\n".encode(), "t.dat")
+    assert fast == general
