@@ -103,26 +103,22 @@ def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str
     if len(vals) < 32:       # a few numbers: numpy's per-call cost is more than it saves
         return [format_like(v, o, min_decimals) for v, o in zip(vals.tolist(), originals)]
     out: list = [None] * len(vals)
-    if _ALL_FIXED.fullmatch("\n".join(originals)):
-        # all fixed point (the usual case): decimals and significant digits by numpy
-        arr = np.array(originals)
-        dec = np.char.str_len(arr) - np.char.find(arr, ".") - 1
-        s = np.char.lstrip(arr, "-0.")
-        capped = np.char.str_len(s) - (np.char.find(s, ".") >= 0) <= 9
+    if _ALL_FIXED.fullmatch("\n".join(originals)):     # the usual case: one match checks them all
         fast = list(range(len(vals)))
     else:
-        fast, dec, capped = [], [], []
-        fixed = _FIXED.match
+        fast = []
         for i, o in enumerate(originals):
-            if fixed(o):
-                s = o.lstrip("-0.")
+            if _FIXED.match(o):
                 fast.append(i)
-                dec.append(len(o) - o.index(".") - 1)
-                capped.append(len(s) - ("." in s) <= 9)
             else:
                 out[i] = format_like(vals[i], o, min_decimals)
         if not fast:
             return out
+    # decimals and significant digits of the fixed-point spellings, by numpy
+    arr = np.array([originals[i] for i in fast])
+    dec = np.char.str_len(arr) - np.char.find(arr, ".") - 1
+    s = np.char.lstrip(arr, "-0.")
+    capped = np.char.str_len(s) - (np.char.find(s, ".") >= 0) <= 9
     v = vals[fast]
     if not np.all(np.isfinite(v)):
         raise ValueError(f"cannot write non-finite value {v[~np.isfinite(v)][0]!r}")
@@ -144,8 +140,6 @@ def format_many(values, originals, min_decimals: int = MIN_DECIMALS) -> list[str
             s = texts[k]
             if float(s) == 0.0:
                 texts[k] = s[1:]
-        if len(idx) == len(out):      # one spelling style for all: the list as it is
-            return texts[:-1]
         for i, s in zip(idx, texts):
             out[i] = s
     return out
