@@ -294,27 +294,14 @@ class Document:
                 by_line[ref.li] = [(ref, text)]
             else:
                 items.append((ref, text))
-        lines, edits_of, orig_of = self.lines, self._edits, self._orig
         for li, items in by_line.items():
-            if li not in edits_of and _increasing(items):
-                # first edit of this line (the usual case): build it in one pass
-                orig = lines[li]
-                out, pos, edits = [], 0, {}
-                for ref, text in items:
+            if li not in self._edits and _increasing(items):
+                # first edit of this line (the usual case): built in one pass
+                orig = self.lines[li]
+                for ref, _ in items:
                     if orig[ref.start:ref.end] != ref.text:
                         raise ValueError(f"{self.name}:{li + 1}:{ref.start + 1}: token {ref.text!r} not found")
-                    out.append(orig[pos:ref.start])
-                    out.append(text)
-                    pos = ref.end
-                    if text != ref.text:
-                        edits[ref.start] = (ref.end, text)
-                if edits:
-                    out.append(orig[pos:])
-                    new = "".join(out)
-                    new.encode("latin-1")     # numbers are ASCII; kept as the one-token path checks
-                    lines[li] = new
-                    edits_of[li] = edits
-                    orig_of[li] = orig
+                self._write_line(li, [(ref.start, ref.end) for ref, _ in items], [text for _, text in items])
             else:
                 for ref, text in items:
                     self._stage(ref, text)
@@ -328,39 +315,39 @@ class Document:
 
         The bulk path of :meth:`set_numbers` (one formatting pass, one join per line).
         """
-        lines, edits_of, orig_of = self.lines, self._edits, self._orig
-        origs, tokens = [], []
+        tokens = []
         for li, spans in items:
-            if li in edits_of:
+            if li in self._edits:
                 raise ValueError(f"{self.name}:{li + 1}: line already edited (use set_numbers)")
-            line = lines[li]
-            origs.append(line)
+            line = self.lines[li]
             tokens.extend(line[s:e] for s, e in spans)
         texts = format_many(values, tokens)
         k = 0
-        for (li, spans), orig in zip(items, origs):
-            if len(spans) == 3:      # X, Y, Z of a position: one expression
-                (s1, e1), (s2, e2), (s3, e3) = spans
-                t1, t2, t3 = texts[k:k + 3]
-                k += 3
-                edits = {s: (e, t) for s, e, t in ((s1, e1, t1), (s2, e2, t2), (s3, e3, t3)) if t != orig[s:e]}
-                new = f"{orig[:s1]}{t1}{orig[e1:s2]}{t2}{orig[e2:s3]}{t3}{orig[e3:]}"
-            else:
-                out, pos, edits = [], 0, {}
-                for s, e in spans:
-                    t = texts[k]
-                    k += 1
-                    out.append(orig[pos:s])
-                    out.append(t)
-                    pos = e
-                    if t != orig[s:e]:
-                        edits[s] = (e, t)
-                out.append(orig[pos:])
-                new = "".join(out)
-            if edits:
-                lines[li] = new
-                edits_of[li] = edits
-                orig_of[li] = orig
+        for li, spans in items:
+            self._write_line(li, spans, texts[k:k + len(spans)])
+            k += len(spans)
+
+    def _write_line(self, li: int, spans, texts) -> None:
+        """Line ``li``, not edited yet, with the tokens at ``spans`` (increasing ``(start, end)``)
+        replaced by ``texts`` (formatted numbers); the edits are recorded as :meth:`_stage` does."""
+        orig = self.lines[li]
+        if len(spans) == 3:      # X, Y, Z of a position: one expression
+            (s1, e1), (s2, e2), (s3, e3) = spans
+            t1, t2, t3 = texts
+            new = f"{orig[:s1]}{t1}{orig[e1:s2]}{t2}{orig[e2:s3]}{t3}{orig[e3:]}"
+        else:
+            out, pos = [], 0
+            for (s, e), t in zip(spans, texts):
+                out.append(orig[pos:s])
+                out.append(t)
+                pos = e
+            out.append(orig[pos:])
+            new = "".join(out)
+        edits = {s: (e, t) for (s, e), t in zip(spans, texts) if t != orig[s:e]}
+        if edits:
+            self.lines[li] = new
+            self._edits[li] = edits
+            self._orig[li] = orig
 
     def set_int(self, ref: TokenRef, value: int) -> str:
         """Rewrite an integer token (decimal, ``'B..'`` or ``'H..'``) keeping its spelling."""
