@@ -22,6 +22,7 @@ from kinematics.ik import TURN_UNREACHABLE, ik, status_turn
 
 from .compensation import compensate_axes, compensate_cartesian, pose_warnings, reason_text
 from .errors import InputError
+from .krl.aggregate import AXIS_FIELDS
 from .krl.gcpause import paused_gc
 from .krl.targets import frames_of, set_xyz_many
 
@@ -292,7 +293,7 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
                 unreachable.append(rep)
                 continue
             t.set_axes(np.degrees(res.axes_rad[j]))
-            _share_values(uses_of[k], AXIS_NAMES)
+            _share_values(uses_of[k], AXIS_FIELDS)
             rep.compensated = True
             rep.result = [float(v) for v in t.axes_deg()]
             rep.correction_mm = float(np.linalg.norm(res.error_mm[j]))
@@ -309,16 +310,13 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
     return ProgramCompensation(list(reports.values()), unreachable)
 
 
-AXIS_NAMES = ("A1", "A2", "A3", "A4", "A5", "A6")
-
-
 def _share_values(uses: list, names) -> None:
     """The other uses of an edited literal read its new values too (the first use was edited)."""
     if len(uses) < 2:
         return
     new = {k: v for k, v in uses[0].values.items() if k in names}
     for u in uses[1:]:
-        u.values.update(new)
+        u._written(new)
 
 
 def _put(a: np.ndarray, mask: np.ndarray, values: np.ndarray) -> np.ndarray:

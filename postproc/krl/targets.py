@@ -61,6 +61,7 @@ from .aggregate import _NUMSTART, AXIS_FIELDS, POS_FIELDS, Aggregate, parse_aggr
 from .document import Block, Document, Routine, Stmt, TokenRef, ValueRef
 from .errors import KrlSyntaxError
 from .gcpause import paused_gc
+from .numbers import NUMBER_RE
 
 __all__ = ["Target", "FrameRef", "resolve_targets", "frames_of", "set_xyz_many", "POSITION_TYPES"]
 
@@ -90,7 +91,7 @@ _STATE_VARS = frozenset({"$TOOL", "$BASE", "FDAT_ACT", "$IPO_MODE"})
 _CALLING_KINDS = frozenset({"assign", "call", "other", "motion", "interrupt", "trigger"})
 _SPLINE_MOTIONS = frozenset({"SPTP", "SLIN", "SCIRC", "SPL", "SPTP_REL", "SLIN_REL", "SCIRC_REL"})
 _CIRC_MOTIONS = frozenset({"CIRC", "SCIRC", "CIRC_REL", "SCIRC_REL"})
-_NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?"
+_NUM = NUMBER_RE.pattern
 _XYZ = re.compile(r"\{[ \t]*(?:" + _ID + r"[ \t]*:(?!:)[ \t]*)?[Xx][ \t]+(" + _NUM + r")[ \t]*,[ \t]*[Yy][ \t]+("
                   + _NUM + r")[ \t]*,[ \t]*[Zz][ \t]+(" + _NUM + r")[ \t]*[,}]")
 _FDAT_RX = re.compile(r"\{\s*TOOL_NO\s+(\d+)\s*,\s*BASE_NO\s+(\d+)\s*(?:,\s*IPO_FRAME\s+(#\w+)\s*)?[,}]", re.I)
@@ -206,6 +207,15 @@ class Target:
                 self._edited = None
         return self._values
 
+    def _written(self, new: dict) -> None:
+        """Record values written to the literal (without reading all of them if not read yet)."""
+        if self._values is not None:
+            self._values.update(new)
+        elif self._edited is not None:
+            self._edited.update(new)
+        else:
+            self._edited = dict(new)
+
     @property
     def refs(self) -> dict:
         """Field name -> :class:`TokenRef` of every numeric value of the literal."""
@@ -243,7 +253,7 @@ class Target:
         if ref is None:
             raise ValueError(f"{self.name}: field {name} is not written as a number")
         text = self.doc.set_number(ref, value)
-        self.values[name] = float(value)
+        self._written({name: float(value)})
         return text
 
     def _ref(self, name: str) -> TokenRef | None:
@@ -283,7 +293,7 @@ class Target:
             if ref is None:
                 raise ValueError(f"{self.name}: no {k} written")
             self.doc.set_int(ref, int(v))
-            self.values[k] = float(v)
+            self._written({k: float(v)})
 
     def to_dict(self) -> dict:
         """JSON-ready description (frames as ``[X, Y, Z, A, B, C]``)."""
@@ -1182,12 +1192,7 @@ def _set_xyz_many(targets, rows: np.ndarray) -> None:
     for doc, refs, vals in staged.values():
         doc.set_numbers(refs, vals)
     for t, (x, y, z) in zip(targets, values):
-        if t._values is not None:
-            t._values.update(X=x, Y=y, Z=z)
-        elif t._edited is not None:
-            t._edited.update(X=x, Y=y, Z=z)
-        else:
-            t._edited = {"X": x, "Y": y, "Z": z}
+        t._written({"X": x, "Y": y, "Z": z})
 
 
 def resolve_targets(src: Document, dat: Document | None = None, config: Document | None = None,
