@@ -177,10 +177,16 @@ def load(path) -> Kriging:
     """
     path = os.fspath(path)
     try:
+        with open(path, "rb") as f:
+            head = f.read(4)
         z = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise ModelFileError(f"{path}: no such model file") from None
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+        if isinstance(e, ValueError) and head != b"PK\x03\x04":
+            # not a zip: numpy's guess ("pickled data") says nothing to a user
+            raise ModelFileError(f"{path}: not a kriging model file (expected an .npz archive, the file starts "
+                                 f"with {head!r})") from None
         raise ModelFileError(f"{path}: not a kriging model file ({e})") from None
     if not isinstance(z, np.lib.npyio.NpzFile):
         raise ModelFileError(f"{path}: not a kriging model file (a bare .npy array, not an npz archive)")

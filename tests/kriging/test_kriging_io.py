@@ -63,6 +63,9 @@ def test_corrupt_and_foreign_files_raise_model_file_error(tmp_path):
     for name in ("trunc.npz", "text.npz", "foreign.npz", "bare.npy", "missing.npz"):
         with pytest.raises(ModelFileError, match=name):
             load(tmp_path / name)
+    # a text file (say a measurement CSV) is named as such, not by numpy's pickle guess
+    with pytest.raises(ModelFileError, match=r"expected an \.npz archive, the file starts with b'robo'"):
+        load(tmp_path / "text.npz")
     # flip bytes inside the archive: CRC / zlib errors become ModelFileError too
     bad = bytearray(raw)
     mid = len(bad) // 2
