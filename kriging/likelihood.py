@@ -40,7 +40,8 @@ from scipy.linalg import blas, lapack, solve_triangular
 from .correlation import _eval, _value_and_contractor
 from .errors import SingularMatrixError
 
-__all__ = ["GLSState", "Likelihood", "DEFAULT_NUGGET"]
+__all__ = ["GLSState", "Likelihood", "DEFAULT_NUGGET", "gls_state", "gls_solve", "correlation_matrix",
+           "mean_log"]
 
 EPS = np.finfo(float).eps
 
@@ -80,6 +81,92 @@ class GLSState:
             anorm = float(np.max(np.sum(np.abs(self.C @ self.C.T), axis=0)))
         rc, info = lapack.dpocon(self.C, anorm, uplo="L")
         return float(rc) if info == 0 else float("nan")
+
+
+def _active(sigma2):
+    # outputs reproduced exactly by the trend (sigma2 == 0) carry no information on theta
+    return sigma2 > 1e-300
+
+
+def mean_log(sigma2) -> float:
+    """``(1/p) sum_l ln sigma2_l`` over the outputs not reproduced exactly by the trend."""
+    a = _active(sigma2)
+    return float(np.sum(np.log(sigma2[a])) / sigma2.size) if a.any() else 0.0
+
+
+def gls_state(A, F, Y, theta, eta, corr, anorm_func=None, fcond=None) -> GLSState:
+    """GLS fit (paper eqs. 13-14) given ``A``, the lower triangle of ``R + eta I`` (F order).
+
+    ``A`` is overwritten by its Cholesky factor.  ``fcond`` is a list caching cond(F) (only
+    computed to tell an ill-conditioned trend from an ill-conditioned ``C^-1 F``).
+    Raises :class:`SingularMatrixError` if ``A`` is not positive definite.
+    """
+    theta = np.asarray(theta, dtype=float)
+    C, info = lapack.dpotrf(A, lower=1, clean=1, overwrite_a=1)
+    if info != 0:
+        raise SingularMatrixError(
+            f"correlation matrix R is not positive definite (Cholesky failed at column "
+            f"{info}) for corr={corr!r}, theta={np.array2string(theta, precision=4)}, "
+            f"nugget={eta:.3g}; use a nugget or larger theta")
+    m = C.shape[0]
+    Ft = solve_triangular(C, F, lower=True, check_finite=False)
+    Q, G = np.linalg.qr(Ft)
+    dg = np.abs(np.diag(G))
+    if dg.min() <= 1e-10 * dg.max() or 1.0 / np.linalg.cond(G) < 1e-10:
+        fcond = [] if fcond is None else fcond
+        if not fcond:
+            fcond.append(np.linalg.cond(F))
+        if fcond[0] > 1e15:
+            raise ValueError("regression matrix F is too ill conditioned: poor combination "
+                             "of regression model / trend columns and design sites")
+        raise SingularMatrixError(
+            f"C^-1 F is too ill conditioned for corr={corr!r}, "
+            f"theta={np.array2string(theta, precision=4)}")
+    Yt = solve_triangular(C, Y, lower=True, check_finite=False)
+    beta = np.linalg.solve(G, Q.T @ Yt)
+    rho = Yt - Ft @ beta
+    sigma2 = np.sum(rho * rho, axis=0) / m
+    logdet = 2.0 * np.sum(np.log(np.diag(C)))
+    gamma = solve_triangular(C, rho, lower=True, trans="T", check_finite=False)
+    obj = logdet / m + mean_log(sigma2)
+    return GLSState(theta=theta.copy(), eta=float(eta), C=C, Ft=Ft, G=G, beta=beta,
+                    gamma=gamma, sigma2=sigma2, logdet=logdet, objective=obj, anorm_func=anorm_func)
+
+
+#: Columns per block when the full correlation matrix is built without pair arrays.
+_SOLVE_BLOCK = 512
+
+
+def correlation_matrix(corr, theta, S, eta):
+    """Lower triangle of ``R(theta) + eta I`` (F order; above the diagonal blocks unset) and
+    its 1-norm, built in column blocks with :class:`~kriging.crosscorr.CrossCorrelation`:
+    m^2 memory once, no O(m^2 n) pair arrays."""
+    from .crosscorr import CrossCorrelation
+
+    m = S.shape[0]
+    A = np.empty((m, m), order="F")
+    colsum = np.zeros(m)
+    for a in range(0, m, _SOLVE_BLOCK):
+        b = min(m, a + _SOLVE_BLOCK)
+        r = CrossCorrelation(corr, theta, S[a:b])(S[a:])   # rows a.., columns a..b
+        A[a:, a:b] = r
+        np.abs(r, out=r)
+        colsum[a:b] += r.sum(axis=0)
+        colsum[b:] += r[b - a:].sum(axis=1)          # the same entries above the diagonal
+    A[np.diag_indices(m)] = 1.0 + eta
+    return A, float(colsum.max() + eta)
+
+
+def gls_solve(S, Y, F, corr, theta, eta) -> GLSState:
+    """The exact GLS state on all sites at given ``(theta, eta)`` (one Cholesky factorisation).
+
+    The same state as :meth:`Likelihood.factor`, with the m x m matrix as the only O(m^2)
+    memory (used once the likelihood search ran on a subset).
+    """
+    A, anorm = correlation_matrix(corr, theta, S, eta)
+    st = gls_state(A, F, Y, theta, eta, corr)
+    st.anorm = anorm
+    return st
 
 
 class Likelihood:
@@ -156,43 +243,13 @@ class Likelihood:
                       np.bincount(self._lj, weights=ar, minlength=self.m))
             return colsum.max() + 1.0 + eta
 
-        C, info = lapack.dpotrf(A, lower=1, clean=1, overwrite_a=1)
-        if info != 0:
-            raise SingularMatrixError(
-                f"correlation matrix R is not positive definite (Cholesky failed at column "
-                f"{info}) for corr={self.corr!r}, theta={np.array2string(theta, precision=4)}, "
-                f"nugget={eta:.3g}; use a nugget or larger theta")
-        m = self.m
-        Ft = solve_triangular(C, self.F, lower=True, check_finite=False)
-        Q, G = np.linalg.qr(Ft)
-        dg = np.abs(np.diag(G))
-        if dg.min() <= 1e-10 * dg.max() or 1.0 / np.linalg.cond(G) < 1e-10:
-            if self._Fcond is None:
-                self._Fcond = np.linalg.cond(self.F)
-            if self._Fcond > 1e15:
-                raise ValueError("regression matrix F is too ill conditioned: poor combination "
-                                 "of regression model / trend columns and design sites")
-            raise SingularMatrixError(
-                f"C^-1 F is too ill conditioned for corr={self.corr!r}, "
-                f"theta={np.array2string(theta, precision=4)}")
-        Yt = solve_triangular(C, self.Y, lower=True, check_finite=False)
-        beta = np.linalg.solve(G, Q.T @ Yt)
-        rho = Yt - Ft @ beta
-        sigma2 = np.sum(rho * rho, axis=0) / m
-        logdet = 2.0 * np.sum(np.log(np.diag(C)))
-        gamma = solve_triangular(C, rho, lower=True, trans="T", check_finite=False)
-        obj = logdet / m + self._mean_log(sigma2)
-        return GLSState(theta=theta.copy(), eta=float(eta), C=C, Ft=Ft, G=G, beta=beta,
-                        gamma=gamma, sigma2=sigma2, logdet=logdet, objective=obj, anorm_func=anorm)
+        if self._Fcond is None:
+            self._Fcond = []
+        return gls_state(A, self.F, self.Y, theta, eta, self.corr, anorm, self._Fcond)
 
     @staticmethod
     def _active(sigma2):
-        # outputs reproduced exactly by the trend (sigma2 == 0) carry no information on theta
-        return sigma2 > 1e-300
-
-    def _mean_log(self, sigma2):
-        a = self._active(sigma2)
-        return float(np.sum(np.log(sigma2[a])) / self.p) if a.any() else 0.0
+        return _active(sigma2)
 
     # ----------------------------------------------------------------------------------
     def value(self, theta, eta) -> float:

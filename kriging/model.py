@@ -48,21 +48,22 @@ defaults keep ``cond(R + eta I) <= MAX_COND`` (1e10):
 
 from __future__ import annotations
 
-import contextlib
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 import warnings
 
 import numpy as np
 from scipy.linalg import lapack, solve_triangular
-from scipy.spatial.distance import cdist
 
 from .correlation import CORRELATIONS, expand_theta, n_theta
+from .crosscorr import CrossCorrelation, blas_single_thread
 from .errors import FitError, SingularMatrixError
-from .likelihood import DEFAULT_NUGGET, GLSState, Likelihood
+from .likelihood import DEFAULT_NUGGET, GLSState, Likelihood, gls_solve
+from .local import N_NEIGHBORS, LocalPredictor
 from .optimize import ParamSpace, conditioning_floor, maximize_likelihood
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
+from .vecchia import metric_scale
+from .scaling import METHODS, PREDICTORS, SUBSET_SIZE, ml_subset, resolve_method, resolve_predictor
 
 __all__ = ["Kriging", "DEFAULT_THETA_BOUNDS", "DEFAULT_NUGGET_BOUNDS"]
 
@@ -89,7 +90,6 @@ DEFAULT_EXPG_POWER_BOUNDS = (0.2, 2.0)
 #: None means m / MAX_COND.
 DEFAULT_NUGGET_BOUNDS = (None, 1.0)
 
-_CHUNK_ELEMENTS = 1 << 17  # sites x prediction points per block of gauss/exp (1 MiB)
 #: Blocks per unit of work of a prediction thread (trend and scaling done once per unit).
 _OUTER_BLOCKS = 16
 #: Most threads fitting the output groups of ``theta_per_output`` side by side (one per
@@ -178,6 +178,26 @@ class Kriging:
         likelihood either way; this only saves full-size evaluations).  Only used when the
         trend has at most COARSE_SIZE / 20 columns (a subset estimates few trend
         coefficients well; with regr=2 in 6-D, 28 columns, the subset landscape differs).
+    method : {'auto', 'exact', 'subset', 'local'}
+        How the fit scales with m (see :mod:`kriging.scaling`): ``'exact'`` maximises the
+        likelihood on all sites (DACE's estimator, the reference); ``'subset'`` on
+        ``subset_size`` random sites, then solves exactly on all sites (one Cholesky
+        factorisation, m^2 memory, no pair arrays); ``'local'`` uses the subset's parameters
+        with local kriging in neighbourhoods (no m x m matrix at all).  ``'auto'`` (default):
+        exact up to :data:`kriging.scaling.EXACT_MAX` sites, subset while two m x m matrices
+        fit in :data:`kriging.scaling.DENSE_MEMORY`, local beyond.
+    subset_size : int or None
+        Sites of the likelihood search for ``'subset'``/``'local'`` (default
+        :data:`kriging.scaling.SUBSET_SIZE`).
+    predictor : {'auto', 'exact', 'local'}
+        ``'exact'``: the DACE predictor, O(m) per point; ``'local'``: local universal kriging
+        with this model's parameters (:class:`kriging.local.LocalPredictor`, ~``n_neighbors``
+        correlations per point, continuous, checked against the exact one in the
+        benchmarks).  ``'auto'``: exact up to :data:`kriging.scaling.PREDICT_EXACT_MAX`
+        sites.  A ``'local'`` fit always predicts locally.
+    n_neighbors : int or None
+        Sites per neighbourhood of the local predictor (default
+        :data:`kriging.local.N_NEIGHBORS`).
 
     Attributes
     ----------
@@ -192,13 +212,17 @@ class Kriging:
     n_evals_coarse_ : int         evaluations on the coarse subset (~(200/m)^3 the cost)
     rcond_ : ndarray (p,)         reciprocal condition number estimate of R + eta I
     at_bounds_ : list[str]        parameters that ended on a search bound
+    method_ : str                 the method used ('auto' resolved)
+    ml_sites_ : ndarray           indices of the sites the likelihood search used
     """
 
     def __init__(self, corr: str = "gauss", regr: int = 1, theta=None, optimize: bool = True,
                  nugget=None, trend=None, theta_bounds=None,
                  power_bounds=DEFAULT_EXPG_POWER_BOUNDS, nugget_bounds=DEFAULT_NUGGET_BOUNDS,
                  theta_per_output: bool = False, optimizer: str = "lbfgsb",
-                 n_starts: int | None = None, n_jobs: int | None = None, coarse: bool = True):
+                 n_starts: int | None = None, n_jobs: int | None = None, coarse: bool = True,
+                 method: str = "auto", subset_size: int | None = None, predictor: str = "auto",
+                 n_neighbors: int | None = None):
         self.corr = corr
         self.regr = regr
         self.theta = theta
@@ -213,12 +237,16 @@ class Kriging:
         self.n_starts = n_starts
         self.n_jobs = n_jobs
         self.coarse = coarse
+        self.method = method
+        self.subset_size = subset_size
+        self.predictor = predictor
+        self.n_neighbors = n_neighbors
 
     # ------------------------------------------------------------------------------ params
     def get_params(self, deep: bool = True) -> dict:
         keys = ("corr", "regr", "theta", "optimize", "nugget", "trend", "theta_bounds",
                 "power_bounds", "nugget_bounds", "theta_per_output", "optimizer", "n_starts",
-                "n_jobs", "coarse")
+                "n_jobs", "coarse", "method", "subset_size", "predictor", "n_neighbors")
         return {k: getattr(self, k) for k in keys}
 
     def set_params(self, **params):
@@ -249,6 +277,14 @@ class Kriging:
             raise ValueError(f"n_starts must be None or an integer >= 1, got {self.n_starts!r}")
         if self.optimizer not in ("lbfgsb", "boxmin"):
             raise ValueError(f"optimizer must be 'lbfgsb' or 'boxmin', got {self.optimizer!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.predictor not in PREDICTORS:
+            raise ValueError(f"predictor must be one of {', '.join(PREDICTORS)}, got {self.predictor!r}")
+        for name in ("subset_size", "n_neighbors"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, np.integer)) and v >= 2):
+                raise ValueError(f"{name} must be None or an integer >= 2, got {v!r}")
         if not self.optimize:
             if self.theta is None:
                 raise ValueError("optimize=False needs theta")
@@ -384,12 +420,59 @@ class Kriging:
         else:
             eb = (base_nugget, base_nugget)
 
+        method = resolve_method(self.method, m)
+        self.method_ = method
+        args = (groups, n, estimate, base_nugget, theta_user, isotropic, lo, hi, eb)
         with blas_single_thread():
-            self._fit_groups(S, Yn, F, groups, n, estimate, base_nugget, theta_user, isotropic,
-                             lo, hi, eb)
+            if method == "exact":
+                self.ml_sites_ = np.arange(m)
+                self._fit_groups(S, Yn, F, *args)
+            else:
+                self._fit_large(S, Yn, F, method, *args)
         self._collect()
+        self.local_ = None
+        if resolve_predictor(self.predictor, method, m) == "local":
+            self._build_local()
         self.fit_time_ = time.perf_counter() - t0
         return self
+
+    def _fit_large(self, S, Yn, F, method, groups, n, estimate, base_nugget, theta_user,
+                   isotropic, lo, hi, eb):
+        """'subset' and 'local': parameters from a likelihood search on a random subset (or
+        the given theta), then one exact solve on all sites ('subset') or the subset's trend
+        and variance with local kriging ('local')."""
+        m = S.shape[0]
+        sub = ml_subset(m, self.subset_size or SUBSET_SIZE)
+        self.ml_sites_ = sub
+        if self.optimize:
+            self._fit_groups(S[sub], Yn[sub], F[sub], groups, n, estimate, base_nugget, theta_user,
+                             isotropic, lo, hi, eb)
+            at = [(st.theta, st.eta, st) for st in self.states_]
+        else:
+            self.groups_, self.optim_, self.at_bounds_ = groups, [], []
+            self.n_evals_ = self.n_evals_coarse_ = 0
+            self.theta_lower_ = lo
+            at = [(theta_user, base_nugget, None)] * len(groups)
+        states = []
+        for g, (th, eta, st_sub) in zip(groups, at):
+            if method == "subset":
+                states.append(gls_solve(S, Yn[:, g], F, self.corr, th, eta))
+                continue
+            if st_sub is None:
+                st_sub = gls_solve(S[sub], Yn[np.ix_(sub, g)], F[sub], self.corr, th, eta)
+            states.append(GLSState(theta=np.array(th, float), eta=float(eta), C=None, Ft=None, G=None,
+                                   beta=st_sub.beta, gamma=None, sigma2=st_sub.sigma2,
+                                   logdet=float("nan"), objective=st_sub.objective))
+        self.states_ = states
+
+    def _build_local(self):
+        """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`)."""
+        n = self.n_features_in_
+        self.local_ = [
+            LocalPredictor.build(self.corr, st.theta, st.eta, self.S_, self.F_, self.Y_[:, g], st.beta,
+                                 scale=metric_scale(self.corr, st.theta, n),
+                                 n_neighbors=self.n_neighbors or N_NEIGHBORS)
+            for g, st in zip(self.groups_, self.states_)]
 
     def _fit_groups(self, S, Yn, F, groups, n, estimate, base_nugget, theta_user, isotropic,
                     lo, hi, eb):
@@ -474,12 +557,14 @@ class Kriging:
         rc = np.empty(p)
         for g, st in zip(self.groups_, self.states_):
             beta[:, g] = st.beta
-            gamma[:, g] = st.gamma
+            if st.gamma is not None:
+                gamma[:, g] = st.gamma
             s2[g] = st.sigma2
             nug[g] = st.eta
             obj[g] = st.objective
-            rc[g] = st.rcond()
-        self.beta_, self.gamma_ = beta, gamma
+            rc[g] = st.rcond() if st.C is not None else np.nan
+        self.beta_ = beta
+        self.gamma_ = gamma if all(st.gamma is not None for st in self.states_) else None
         self.sigma2_ = self.Y_std_ ** 2 * s2
         self.nugget_ = nug
         self.noise_variance_ = nug * self.sigma2_
@@ -511,6 +596,14 @@ class Kriging:
         p = self.n_outputs_
         y = np.empty((k, p))
         mse = np.empty((k, p)) if return_mse else None
+        if self.predictor_ == "local":
+            self._predict_local(X, y, mse)
+            return self._output(y, mse, return_mse)
+        if self.gamma_ is None:
+            raise ValueError("this model was fitted with method='local': it has no global "
+                             "solve, so it predicts with the local predictor only")
+        if return_mse:
+            self._ensure_factors()
         ccs = [CrossCorrelation(self.corr, st.theta, self.S_) for st in self.states_]
         step = ccs[0].block_rows()
         outer = step * _OUTER_BLOCKS
@@ -542,11 +635,41 @@ class Kriging:
         else:
             for a in starts:
                 block(a)
+        return self._output(y, mse, return_mse)
+
+    def _output(self, y, mse, return_mse):
         y = self.Y_mean_ + self.Y_std_ * y
         if self._y_1d:
             y = y[:, 0]
             mse = mse[:, 0] if return_mse else None
         return (y, mse) if return_mse else y
+
+    @property
+    def predictor_(self) -> str:
+        """The predictor used: 'exact' or 'local' (see ``predictor``)."""
+        self._check_fitted()
+        return resolve_predictor(self.predictor, getattr(self, "method_", "exact"), self.S_.shape[0])
+
+    def _predict_local(self, X, y, mse):
+        if getattr(self, "local_", None) is None:
+            self._build_local()
+        Sx = (X - self.X_mean_) / self.X_std_
+        f = self._design(Sx, X)
+        jobs = 1 if self.n_jobs == 1 else (self.n_jobs or 2)
+        for g, st, lp in zip(self.groups_, self.states_, self.local_):
+            y[:, g] = f @ st.beta + lp.correction(Sx, jobs)
+            if mse is not None:
+                mse[:, g] = lp.mse(Sx, f, self.F_, st.sigma2, jobs) * self.Y_std_[g] ** 2
+
+    def _ensure_factors(self):
+        """Recompute the Cholesky factors of a model loaded without them (large m: they are
+        not stored, being one exact solve away from the stored data)."""
+        if self.gamma_ is None:
+            raise ValueError("this model was fitted with method='local': it has no global solve")
+        for k, (g, st) in enumerate(zip(self.groups_, self.states_)):
+            if st.C is None:
+                new = gls_solve(self.S_, self.Y_[:, g], self.F_, self.corr, st.theta, st.eta)
+                self.states_[k] = new
 
     # ------------------------------------------------------------------------------- I/O
     def save(self, path, metadata: dict | None = None) -> None:
@@ -559,213 +682,3 @@ class Kriging:
         """Load a model saved with :meth:`save` (see :func:`kriging.load`)."""
         from .io import load
         return load(path)
-
-
-def blas_single_thread():
-    """Context limiting BLAS/LAPACK to one thread (via ``threadpoolctl`` when installed).
-
-    The likelihood loop alternates many medium-size LAPACK calls (500 x 500) with numpy
-    work; multi-threaded OpenBLAS spends more time synchronising than computing there (on a
-    shared 2-core machine one Cholesky went from 2 ms to >50 ms).  Parallelism is instead
-    across likelihood starts (threads, LAPACK releases the GIL).
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
-#: Spline factor in the scaled variable y = SPLINE_ALPHA xi: the cubic branch
-#: 1 - 15 xi^2 + 30 xi^3 is 1 + y^2 (y - SPLINE_C), the other 1.25 (1 - xi)^3 is
-#: SPLINE_K (SPLINE_ALPHA - y)^3, the branch point xi = 0.2 is y = SPLINE_Y02.
-_SPLINE_ALPHA = 30.0 ** (1.0 / 3.0)
-_SPLINE_C = 15.0 / _SPLINE_ALPHA ** 2
-_SPLINE_K = 1.25 / 30.0
-_SPLINE_Y02 = 0.2 * _SPLINE_ALPHA
-#: Elements of the (n, rows, m) work array of one block: small enough to stay in a core's L2
-#: cache through all the passes, large enough that the per-block Python work does not hold
-#: the GIL the other thread waits for.  Measured on 2 cores (m = 500, n = 6, 100,000 points,
-#: predictions/s by the budget as a multiple of 2^17): lin 430k/470k/443k/355k, spherical
-#: 281k/324k/312k/263k, cubic 265k/298k/292k/257k at 1/1.5/2/3; spline, which keeps two
-#: arrays, 193k/227k/254k/227k at 0.5/0.75/1/1.5 per array.  expg (two arrays) as before.
-_PRODUCT_BLOCK_ELEMENTS = {"lin": 3 << 16, "spherical": 3 << 16, "cubic": 3 << 16, "spline": 1 << 17,
-                           "expg": 1 << 16}
-
-
-class CrossCorrelation:
-    """Correlations ``corr(theta, A_i - B_j)`` of blocks of points ``A`` with fixed sites ``B``.
-
-    Parameters
-    ----------
-    corr : str
-        Correlation model name.
-    theta : ndarray
-        Full parameter vector (see :func:`~kriging.correlation.expand_theta`).
-    B : ndarray, shape (m, n)
-        The fixed (training) sites.
-
-    Notes
-    -----
-    Memory stays O(block x m x n) whatever len(A).  gauss and exp use ``cdist`` with
-    weights.  The others form the n coordinate differences of a block at once,
-    ``D[j] = a_j - b_j``, as the batched product ``[a_j, 1] @ [1, -b_j]`` (BLAS; with two
-    exact products the result is the correctly rounded ``a - b``, as numpy's subtraction,
-    about three times faster than its outer broadcast), then make a few whole-array passes
-    over that (n, rows, m) array:
-
-    * lin: ``prod_j max(0, 1 - x_j)``;
-    * spherical and cubic factored, ``2 g = u^2 (2 + x)`` and ``g / 2 = u^2 (0.5 + x)`` with
-      ``u = 1 - x``, ``x = min(xi, 1)``: the correlation is ``(prod u)^2 prod(.) 2^-+n``
-      (two product reductions; the factored form also avoids the cancellation of
-      ``1 - 1.5 x + 0.5 x^3`` near ``x = 1``);
-    * spline in ``y = 30^(1/3) xi``: ``1 + y^2 (y - c)`` everywhere, the other branch only
-      in dimensions where some ``y`` passes the branch point (indexed when few);
-    * expg: ``exp(-sum_j theta_j exp(p log|d_j|))``.
-
-    Clipping at 1 and the spline's second branch are skipped when the coordinate ranges of
-    the block prove that no ``xi`` reaches them (rounding is monotone, so the bound holds
-    for the computed differences).  Values agree with :func:`kriging.correlation` to a few
-    units in the last place of 1.
-    """
-
-    def __init__(self, corr: str, theta: np.ndarray, B: np.ndarray):
-        n = B.shape[1]
-        theta = np.asarray(theta, dtype=float)
-        if corr == "expg" and theta[n] in (1.0, 2.0):
-            # exponent at 1 or 2 (the search often ends on the bound 2): exactly exp or
-            # gauss, whose cdist kernels are several times faster than |d|^p
-            corr, theta = ("exp" if theta[n] == 1.0 else "gauss"), theta[:n]
-        self.corr, self.theta, self.B = corr, theta, B
-        self.m, self.n = B.shape
-        if corr in ("gauss", "exp"):
-            return
-        if corr == "expg":
-            scale = np.ones(n)
-        else:  # the product models work on theta-scaled coordinates
-            scale = theta[:n] * (_SPLINE_ALPHA if corr == "spline" else 1.0)
-        self._scale = scale
-        Bt = B * scale
-        self._bt_lo, self._bt_hi = Bt.min(axis=0), Bt.max(axis=0)
-        self._baug = np.empty((n, 2, self.m))
-        self._baug[:, 0, :] = 1.0
-        self._baug[:, 1, :] = -Bt.T
-        self._local = threading.local()
-
-    def block_rows(self) -> int:
-        """Rows of ``A`` per block that keep the work arrays cache-sized."""
-        if self.corr in ("gauss", "exp"):
-            return max(1, _CHUNK_ELEMENTS // self.m)
-        return max(4, _PRODUCT_BLOCK_ELEMENTS[self.corr] // (self.m * self.n))
-
-    def __call__(self, A: np.ndarray) -> np.ndarray:
-        """The (len(A), m) correlation matrix of the points ``A`` (k, n) with the sites."""
-        return next(self.blocks(A, max(1, A.shape[0])))[2]
-
-    def blocks(self, A: np.ndarray, step: int):
-        """Yield ``(a, b, r)``: ``r`` the (b - a, m) correlations of ``A[a:b]``, in blocks of
-        ``step`` rows (an ``r`` may be overwritten after the next one is produced)."""
-        k = A.shape[0]
-        corr, theta, n = self.corr, self.theta, self.n
-        if corr in ("gauss", "exp"):
-            metric = "sqeuclidean" if corr == "gauss" else "cityblock"
-            for a in range(0, k, step):
-                out = cdist(A[a:a + step], self.B, metric, w=theta)
-                np.negative(out, out=out)
-                yield a, min(k, a + step), np.exp(out, out=out)
-            return
-        At = A[:, :n] * self._scale
-        Aaug = np.empty((n, k, 2))
-        Aaug[:, :, 0] = At.T
-        Aaug[:, :, 1] = 1.0
-        starts = np.arange(0, k, step)
-        # largest |difference| in each block and dimension, from the coordinate ranges, and
-        # the dimensions where it may reach the clipping point (1) or the spline's branch
-        bound = np.maximum(np.maximum.reduceat(At, starts, axis=0) - self._bt_lo,
-                           self._bt_hi - np.minimum.reduceat(At, starts, axis=0))
-        over = bound > _SPLINE_Y02 if corr == "spline" else bound >= 1.0
-        any_over = over.any(axis=1).tolist()
-        # spline: whether some y may reach alpha (xi = 1), where its other branch is clipped
-        clip = (bound >= _SPLINE_ALPHA).any(axis=1).tolist() if corr == "spline" else any_over
-        D, T = self._work(min(k, step))
-        for blk, a in enumerate(starts):
-            b = min(k, a + step)
-            if b - a != D.shape[1]:
-                D, T = self._work(b - a)
-            np.matmul(Aaug[:, a:b], self._baug, out=D)   # D[j] = At[:, j] - Bt[:, j], exactly
-            np.abs(D, out=D)
-            yield a, b, self._product(D, T, over[blk] if any_over[blk] else None, clip[blk])
-
-    def _spare(self, shape):
-        """A third per-thread work array (the spline's other branch, when a block needs it)."""
-        w = getattr(self._local, "spare", None)
-        if w is None or w.shape != shape:
-            w = self._local.spare = np.empty(shape)
-        return w
-
-    def _work(self, rows):
-        """Per-thread work arrays for a block of ``rows`` (kept while the size repeats)."""
-        w = getattr(self._local, "w", None)
-        if w is None or w[0].shape[1] != rows:
-            shape = (self.n, rows, self.m)
-            w = (np.empty(shape), np.empty(shape) if self.corr in ("spline", "expg") else None)
-            self._local.w = w
-        return w
-
-    def _product(self, D, T, over, clip=True):
-        """Correlations from the absolute (scaled) differences ``D``, overwritten; ``over``
-        (None: none) flags the dimensions that may reach the clipping or branch point;
-        ``clip`` (spline) whether some may reach xi = 1."""
-        corr, theta, n = self.corr, self.theta, self.n
-        if corr == "expg":
-            with np.errstate(divide="ignore"):
-                np.log(D, out=D)               # |d|^p = exp(p log|d|): SIMD exp/log beat pow
-            D *= theta[n]
-            np.exp(D, out=D)
-            np.multiply(D, -theta[:n, None, None], out=T)
-            s = np.add.reduce(T, axis=0)
-            return np.exp(s, out=s)
-        if corr == "lin":
-            np.subtract(1.0, D, out=D)
-            if over is not None:
-                np.maximum(D, 0.0, out=D)
-            return np.multiply.reduce(D, axis=0)
-        if corr in ("spherical", "cubic"):
-            if over is not None:
-                np.minimum(D, 1.0, out=D)
-            np.subtract(1.0, D, out=D)         # u
-            out = np.multiply.reduce(D, axis=0)
-            out *= out
-            np.subtract(3.0 if corr == "spherical" else 1.5, D, out=D)   # 2 + x, 0.5 + x
-            out *= np.multiply.reduce(D, axis=0)
-            out *= 0.5 ** n if corr == "spherical" else 2.0 ** n
-            return out
-        if corr != "spline":  # pragma: no cover
-            raise ValueError(corr)
-        # 1 + y^2 (y - c) = 1 - 15 xi^2 + 30 xi^3 everywhere
-        np.square(D, out=T)
-        D -= _SPLINE_C
-        T *= D
-        T += 1.0
-        # the other branch where the ranges do not rule it out: the two cubics differ by
-        # exactly 31.25 (xi - 0.2)^3, so the spline is their minimum, 1.25 (1 - xi)^3 beyond
-        # 0.2, and that branch taken from min(xi, 1) is 0 from xi = 1 on: no masks, whole
-        # arrays (the first branch below 0.2 is kept to rounding)
-        if over is not None:
-            W = self._spare(D.shape)
-            np.subtract(_SPLINE_ALPHA - _SPLINE_C, D, out=W)      # alpha - y (D holds y - c)
-            if clip:
-                np.maximum(W, 0.0, out=W)
-            np.square(W, out=D)
-            W *= D
-            W *= _SPLINE_K                                      # 1.25 (1 - min(xi, 1))^3
-            np.minimum(T, W, out=T)
-        return np.multiply.reduce(T, axis=0)
-
-
-def cross_correlation(corr: str, theta: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Correlations ``corr(theta, A_i - B_j)`` as a (len(A), len(B)) matrix.
-
-    One-off form of :class:`CrossCorrelation` (callers block ``A``).
-    """
-    return CrossCorrelation(corr, theta, B)(A)

@@ -23,7 +23,8 @@ import numpy as np
 from scipy.linalg import lapack, solve_triangular
 
 from .correlation import CORRELATIONS
-from .model import Kriging, blas_single_thread
+from .crosscorr import blas_single_thread
+from .model import Kriging
 
 __all__ = ["loo_residuals", "kfold_residuals", "select", "Selection", "error_stats"]
 

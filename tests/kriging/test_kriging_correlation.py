@@ -77,7 +77,7 @@ def test_expand_theta_rules():
 def test_cross_correlation_blocks_match_formula(name):
     """The prediction kernel (differences via BLAS, factored products, skipped clipping and
     spline branch) equals the pairwise formula, whatever the block split."""
-    from kriging.model import CrossCorrelation
+    from kriging.crosscorr import CrossCorrelation
 
     rng = np.random.default_rng(5)
     n, m = 4, 37

@@ -1,0 +1,222 @@
+"""Local kriging over neighbourhoods of the sites: prediction (and a fit) at large m.
+
+The exact predictor costs O(m) correlations per point, and every point needs the whole
+m-vector ``gamma``: with m = 9,529 sites that is ~10^4 exponentials per point, far from the
+10^5 points/s a compensation run needs.  Splitting ``r(x)^T gamma`` into near and far sites
+does not work for the broad correlations measured errors have: ``gamma`` alternates in sign
+with large entries that cancel over the whole set (the far part is as large as the result).
+
+So the fast predictor is *local universal kriging*: the correlation parameters, nugget,
+process variance and trend coefficients are the global model's; what is local is the data
+each prediction uses.
+
+* ``centres``: every ``cell_size``-th site, chosen by farthest-point sampling in the scaled
+  metric (:func:`kriging.vecchia.metric_scale`), so they cover the sites evenly;
+* each centre's neighbourhood: its ``n_neighbors`` nearest sites, with weights
+  ``alpha_c = (R_NN + eta I)^-1 (y_N - F_N beta)`` computed once;
+* a point is predicted by the model of its nearest centre, blended with every centre whose
+  distance is within ``delta`` of the nearest's: weight ``(1 - (d_c - d_1) / delta)^2``.  The
+  weights are continuous in ``x`` (a centre enters with weight 0), so the prediction is
+  continuous: a fixed-point iteration on it (compensation) converges as on the exact one.
+
+Deep inside a centre's cell one neighbourhood is used: ~``n_neighbors`` correlations a point.
+The MSE is local universal kriging's (eq. 10 on the neighbourhood): at least the exact one's,
+as conditioning on fewer sites can only raise the variance.  Accuracy against the exact
+predictor is measured in ``benchmarks/bench_kriging.py`` and described in ``kriging/README.md``.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from scipy.linalg import cho_solve, solve_triangular
+from scipy.spatial import cKDTree
+
+from .crosscorr import CrossCorrelation, blas_single_thread
+from .errors import SingularMatrixError
+
+__all__ = ["LocalPredictor", "farthest_points", "CELL_SIZE", "N_NEIGHBORS"]
+
+#: Sites per centre (the mean number of sites whose nearest centre it is).
+CELL_SIZE = 32
+#: Sites in each centre's neighbourhood.
+N_NEIGHBORS = 256
+#: Blend width as a fraction of the median distance between neighbouring centres.
+BLEND = 0.25
+#: Centres queried per point (all within ``delta`` of the nearest are blended).
+_QUERY = 6
+
+
+def farthest_points(Z: np.ndarray, k: int, seed: int = 0) -> np.ndarray:
+    """Indices of ``k`` rows of ``Z`` chosen greedily, each farthest from those before
+    (the first at random, seeded): an even cover of the rows."""
+    m = Z.shape[0]
+    k = int(min(k, m))
+    out = np.empty(k, dtype=np.int64)
+    out[0] = int(np.random.default_rng(seed).integers(m))
+    d = np.sum((Z - Z[out[0]]) ** 2, axis=1)
+    for i in range(1, k):
+        j = int(np.argmax(d))
+        out[i] = j
+        np.minimum(d, np.sum((Z - Z[j]) ** 2, axis=1), out=d)
+    return out
+
+
+class LocalPredictor:
+    """Local universal kriging with the global model's parameters (see the module docstring).
+
+    Built with :meth:`build`; arrays are in DACE's normalised space.
+
+    Attributes
+    ----------
+    scale : (n,) metric factors applied to the sites to find centres and neighbours
+    centres : (nc,) site indices of the centres
+    neighbors : (nc, L) site indices of each centre's neighbourhood
+    alpha : (nc, L, p) local weights ``(R_NN + eta I)^-1 (y_N - F_N beta)``
+    delta : float, blend width (scaled distance)
+    """
+
+    def __init__(self, corr, theta, eta, S, scale, centres, neighbors, alpha, delta):
+        self.corr, self.theta, self.eta = corr, np.asarray(theta, float), float(eta)
+        self.S = S
+        self.scale = np.asarray(scale, float)
+        self.centres = np.asarray(centres, np.int64)
+        self.neighbors = np.asarray(neighbors, np.int64)
+        self.alpha = np.asarray(alpha, float)
+        self.delta = float(delta)
+        self._tree = cKDTree(S[self.centres] * self.scale)
+        self._cc = [None] * len(self.centres)
+
+    # ------------------------------------------------------------------------------ build
+    @classmethod
+    def build(cls, corr, theta, eta, S, F, Y, beta, scale, n_neighbors: int = N_NEIGHBORS,
+              cell_size: int = CELL_SIZE) -> "LocalPredictor":
+        """Centres, neighbourhoods and weights for sites ``S`` (m, n), outputs ``Y`` (m, p),
+        trend ``F`` (m, q) with coefficients ``beta`` (q, p)."""
+        m = S.shape[0]
+        Z = S * scale
+        L = int(min(n_neighbors, m))
+        nc = max(1, int(np.ceil(m / cell_size)))
+        centres = farthest_points(Z, nc)
+        _, nbr = cKDTree(Z).query(Z[centres], L)
+        nbr = np.sort(nbr.reshape(len(centres), L), axis=1)
+        resid = Y - F @ beta
+        alpha = np.empty((len(centres), L, Y.shape[1]))
+
+        def weights(c):
+            idx = nbr[c]
+            C = cls._factor(corr, theta, eta, S[idx])
+            alpha[c] = cho_solve((C, True), resid[idx], check_finite=False)
+
+        with blas_single_thread(), ThreadPoolExecutor(max_workers=2) as ex:
+            list(ex.map(weights, range(len(centres))))
+        if len(centres) > 1:
+            dc, _ = cKDTree(Z[centres]).query(Z[centres], 2)
+            delta = BLEND * float(np.median(dc[:, 1]))
+        else:
+            delta = 1.0
+        return cls(corr, theta, eta, S, scale, centres, nbr, alpha, delta)
+
+    @staticmethod
+    def _factor(corr, theta, eta, P):
+        R = CrossCorrelation(corr, theta, P)(P)
+        R[np.diag_indices_from(R)] += eta
+        try:
+            return np.linalg.cholesky(R)
+        except np.linalg.LinAlgError:
+            raise SingularMatrixError(f"a local neighbourhood's correlation matrix is singular "
+                                      f"for corr={corr!r}; use a nugget") from None
+
+    # ----------------------------------------------------------------------------- assign
+    def assign(self, Sx):
+        """Blend weights: arrays ``(point, centre, weight)`` over every (point, centre) pair
+        used, weights summing to 1 per point."""
+        k = Sx.shape[0]
+        nq = min(_QUERY, len(self.centres))
+        d, c = self._tree.query(Sx * self.scale, nq)
+        d = d.reshape(k, nq)
+        c = c.reshape(k, nq)
+        t = (d - d[:, :1]) / self.delta
+        w = np.where(t < 1.0, (1.0 - np.minimum(t, 1.0)) ** 2, 0.0)
+        w /= w.sum(axis=1, keepdims=True)
+        keep = w > 0.0
+        pts = np.broadcast_to(np.arange(k)[:, None], (k, nq))[keep]
+        return pts, c[keep], w[keep]
+
+    def _cross(self, c):
+        cc = self._cc[c]
+        if cc is None:
+            cc = CrossCorrelation(self.corr, self.theta, self.S[self.neighbors[c]])
+            self._cc[c] = cc
+        return cc
+
+    def _by_centre(self, Sx, func, width, n_jobs):
+        """Sum over the centres used by the points ``Sx`` of ``w * func(c, points)`` (the
+        centres split between ``n_jobs`` threads, each with its own sum)."""
+        pts, cen, w = self.assign(Sx)
+        order = np.argsort(cen, kind="stable")
+        pts, cen, w = pts[order], cen[order], w[order]
+        cut = np.flatnonzero(np.diff(cen)) + 1
+        groups = list(zip(np.split(pts, cut), np.split(w, cut), cen[np.r_[0, cut]])) if len(cen) else []
+
+        def run(part):
+            out = np.zeros((Sx.shape[0], width))
+            for p_, w_, c in part:
+                out[p_] += w_[:, None] * func(int(c), p_)  # a point occurs once per centre
+            return out
+
+        if n_jobs > 1 and len(groups) > 1:
+            parts = [groups[i::n_jobs] for i in range(n_jobs)]
+            with blas_single_thread(), ThreadPoolExecutor(max_workers=n_jobs) as ex:
+                return sum(ex.map(run, parts))
+        return run(groups)
+
+    def correction(self, Sx, n_jobs: int = 2) -> np.ndarray:
+        """``sum_c w_c r_c(x)^T alpha_c`` at the (normalised) points ``Sx``: the prediction
+        minus the trend ``f(x) beta``, shape (k, p)."""
+        return self._by_centre(Sx, lambda c, p_: self._cross(c)(Sx[p_]) @ self.alpha[c],
+                               self.alpha.shape[2], n_jobs)
+
+    def mse(self, Sx, fx, F, sigma2, n_jobs: int = 2) -> np.ndarray:
+        """Normalised MSE (eq. 10 on each neighbourhood, blended), shape (k, p):
+        ``sigma2 (1 + u^T u - r^T R_NN^-1 r)`` with ``fx`` the trend rows of the points."""
+        def one(c, p_):
+            idx = self.neighbors[c]
+            C = self._factor(self.corr, self.theta, self.eta, self.S[idx])
+            Ft = solve_triangular(C, F[idx], lower=True, check_finite=False)
+            _, G = np.linalg.qr(Ft)
+            rt = solve_triangular(C, self._cross(c)(Sx[p_]).T, lower=True, check_finite=False)
+            u = solve_triangular(G, Ft.T @ rt - fx[p_].T, trans="T", lower=False, check_finite=False)
+            v = np.maximum(1.0 + np.sum(u * u, axis=0) - np.sum(rt * rt, axis=0), 0.0)
+            return v[:, None] * sigma2[None, :]
+
+        return self._by_centre(Sx, one, len(sigma2), n_jobs)
+
+    def loo(self, Y, F, beta) -> np.ndarray:
+        """Leave-one-out residuals (normalised) of the local predictor at its own sites:
+        each site left out of its nearest centre's neighbourhood (closed form, ``beta``
+        fixed), or predicted from it when the neighbourhood does not contain it."""
+        m = self.S.shape[0]
+        res = np.empty((m, Y.shape[1]))
+        _, near = self._tree.query(self.S * self.scale)
+        near = np.asarray(near).reshape(m)
+        resid = Y - F @ beta
+        with blas_single_thread():
+            for c in np.unique(near):
+                members = np.flatnonzero(near == c)
+                idx = self.neighbors[c]
+                pos = np.searchsorted(idx, members)
+                pos = np.minimum(pos, len(idx) - 1)
+                inside = idx[pos] == members
+                if inside.any():
+                    C = self._factor(self.corr, self.theta, self.eta, self.S[idx])
+                    Ci = solve_triangular(C, np.eye(len(idx))[:, pos[inside]], lower=True,
+                                          check_finite=False)
+                    dinv = np.sum(Ci * Ci, axis=0)           # (R_NN^-1)_ii
+                    res[members[inside]] = self.alpha[c][pos[inside]] / dinv[:, None]
+                out = members[~inside]
+                if len(out):
+                    r = self._cross(c)(self.S[out])
+                    res[out] = resid[out] - r @ self.alpha[c]
+        return res
