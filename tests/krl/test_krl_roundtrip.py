@@ -153,7 +153,7 @@ def _both_paths(data: bytes, name: str):
     general path only."""
     import re
 
-    from postproc.krl import document
+    from postproc.krl import parser as document
 
     fast = _snapshot(krl.parse(data, name))
     saved = document._DAT_DECL, document._PLAIN_ASSIGN
@@ -206,7 +206,7 @@ def test_plain_assignment_fast_path_agrees_with_the_general_path(lhs, eq, rhs, n
     data = f"DEF t( ){nl}{body}END{nl}".encode("latin-1")
     import re
 
-    from postproc.krl import document
+    from postproc.krl import parser as document
 
     def outcome():
         try:

@@ -1,0 +1,479 @@
+"""The KRL reader: bytes of a ``.src``/``.dat`` file to a :class:`~postproc.krl.document.Document`.
+
+Line by line: the code part of each line (before a ``;`` comment outside strings) is
+classified into a :class:`~postproc.krl.document.Stmt`, routines and blocks are nested, data
+list declarations are recorded. ``;FOLD``/``;ENDFOLD`` are comments to the controller: an
+imbalance is a warning (``Document.warnings``), never an error.
+
+Errors are :class:`~postproc.krl.errors.KrlSyntaxError` located ``file:line:col``.
+"""
+
+from __future__ import annotations
+
+import re
+
+from .document import Block, DataEntry, Document, Routine, Stmt, ValueRef
+from .errors import KrlSyntaxError
+from .gcpause import paused_gc
+
+__all__ = ["parse", "MOTIONS", "BUILTIN_TYPES"]
+
+_ID = r"[A-Za-z_$][\w$]*"
+_HEAD = re.compile(r"[ \t\f\v]*(&|" + _ID + ")")
+_WORD = re.compile(r"[ \t]*(" + _ID + ")")
+_STR = re.compile(r'"[^"\r\n]*"')
+_CODE_WITH_STR = re.compile(r'[^;"\r\n]*(?:"[^"\r\n]*"[^;"\r\n]*)*')   # unrolled: one step per run
+_LVALUE = re.compile(
+    r"[ \t]*(" + _ID + r")[ \t]*(?:\[([^\]]*)\])?((?:[ \t]*\.[ \t]*" + _ID + r"(?:[ \t]*\[[^\]]*\])?)*)[ \t]*=(?!=)[ \t]*"
+)
+_CALL = re.compile(r"[ \t]*(" + _ID + r")[ \t]*\(")
+_LABEL = re.compile(r"[ \t]*" + _ID + r"[ \t]*:[ \t]*\Z")
+_DECL = re.compile(
+    r"[ \t]+(?:(GLOBAL)[ \t]+)?(?:(CONST)[ \t]+)?(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(=(?!=))?[ \t]*",
+    re.I,
+)
+_DECL_NOKW = re.compile(
+    r"[ \t]*(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(=(?!=))?[ \t]*", re.I
+)
+_NAMES = re.compile(r"[ \t]*(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(?:,|\Z)")
+_DEF = re.compile(r"[ \t]+(" + _ID + r")[ \t]*\(([^)]*)\)[ \t]*\Z")
+_DEFFCT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]*\[[^\]]*\])?[ \t]+(" + _ID + r")[ \t]*\(([^)]*)\)[ \t]*\Z")
+_DEFDAT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]+(PUBLIC))?[ \t]*\Z", re.I)
+_THEN = re.compile(r".*\bTHEN[ \t]*\Z", re.I | re.S)
+_WS = re.compile(r"[ \t\f\v]*\Z")
+_BRACE = re.compile(r"[{}]")
+# NAME=value in a routine: an identifier, '=', a value without strings, braces, comment
+_PLAIN_ASSIGN = re.compile(r"[ \t]*+(" + _ID + r")[ \t]*+=(?!=)[ \t]*+([^;\"{}\s](?:[^;\"{}\r\n]*[^;\"{}\s])?)"
+                           r"[ \t]*+(?:\r\n|\n|\r)?\Z")
+# the line a data list is mostly made of: DECL [GLOBAL] TYPE NAME={flat aggregate}, nothing
+# after it (no comment); strings inside the aggregate allowed, braces not
+_DAT_DECL = re.compile(
+    r"[ \t]*+((?i:DECL))[ \t]++(?:((?i:GLOBAL))[ \t]++)?(" + _ID + r")[ \t]++(" + _ID + r")[ \t]*+=[ \t]*+"
+    r"(\{[^{}\"\r\n;]*+(?:\"[^\"\r\n]*+\"[^{}\"\r\n;]*+)*+\})[ \t]*+(?:\r\n|\n|\r)?\Z")
+
+
+def _blank(m: re.Match) -> str:
+    return " " * len(m.group())
+
+MOTIONS = frozenset(
+    "PTP LIN CIRC PTP_REL LIN_REL CIRC_REL SPTP SLIN SCIRC SPL SPTP_REL SLIN_REL SCIRC_REL".split()
+)
+BUILTIN_TYPES = frozenset(
+    "INT REAL BOOL CHAR FRAME POS E6POS AXIS E6AXIS E3POS E3AXIS FDAT PDAT LDAT LOAD".split()
+)
+_OPEN = {"IF": "ENDIF", "SWITCH": "ENDSWITCH", "FOR": "ENDFOR", "WHILE": "ENDWHILE", "LOOP": "ENDLOOP",
+         "REPEAT": "UNTIL", "SPLINE": "ENDSPLINE", "PTP_SPLINE": "ENDSPLINE"}
+_CLOSE = {v: k for k, v in _OPEN.items() if k != "PTP_SPLINE"}
+_OTHER = frozenset(
+    """WAIT HALT EXIT GOTO RETURN RESUME CONTINUE BRAKE ANIN ANOUT PULSE ASYPTP ASYSTOP ASYCONT
+    ASYCANCEL ON_ERROR_PROCEED IMPORT EXT EXTFCT EXTDEF EXTDEFFCT EXTFCTP EXTP SIGNAL STRUC ENUM
+    CONST_VEL TIME_BLOCK STOP CHANNEL CCLOSE""".split()
+)
+
+
+#: Keywords that never start an assignment (the general path handles those lines).
+_RESERVED = MOTIONS | BUILTIN_TYPES | _OTHER | frozenset(_OPEN) | frozenset(_CLOSE) | frozenset(
+    "ELSE CASE DEFAULT END ENDFCT DEF DEFFCT DEFDAT ENDDAT DECL INTERRUPT TRIGGER GLOBAL".split())
+
+
+
+def _eof_pos(lines: list[str]) -> tuple[int, int]:
+    if not lines:
+        return 1, 1
+    last = lines[-1]
+    if last.endswith(("\n", "\r")):
+        return len(lines) + 1, 1
+    return len(lines), len(last) + 1
+
+
+class _Parser:
+    def __init__(self, name: str, lines: list[str]):
+        self.name = name
+        self.doc = Document(name, lines)
+        self.mode = "top"
+        self.stack: list = []          # [closing kw, Block|Routine, body list]
+        self.folds: list[tuple[int, int]] = []
+
+    def err(self, li, col0, msg):
+        raise KrlSyntaxError(self.name, li + 1, col0 + 1, msg)
+
+    def run(self) -> Document:
+        doc = self.doc
+        lines = doc.lines
+        stmts = doc.statements
+        folds = self.folds
+        fast_decl = _DAT_DECL.match
+        fast_assign = _PLAIN_ASSIGN.match
+        for li, line in enumerate(lines):
+            mode = self.mode
+            if mode == "dat":
+                if (m := fast_decl(line)) is not None:
+                    stmts.append(self.dat_decl(li, line, m))    # the common data-list line, in one match
+                    continue
+            elif mode == "def" and (m := fast_assign(line)) is not None and m.group(1).upper() not in _RESERVED:
+                st = self.plain_assign(li, line, m)      # NAME=value: most lines of an inline form
+                if st is not None:
+                    stmts.append(st)
+                    continue
+            n = len(line)
+            if n and line[-1] == "\n":
+                n -= 2 if n > 1 and line[-2] == "\r" else 1
+            elif n and line[-1] == "\r":
+                n -= 1
+            if '"' in line:
+                ce = _CODE_WITH_STR.match(line, 0, n).end()
+                if ce < n and line[ce] == '"':
+                    self.err(li, ce, "expected '\"' to close the string")
+            else:
+                ce = line.find(";", 0, n)
+                if ce < 0:
+                    ce = n
+            if ce < n:  # comment: folds
+                c1 = line[ce + 1:ce + 9].upper()
+                if c1.startswith("FOLD") and (len(c1) == 4 or not (c1[4].isalnum() or c1[4] == "_")):
+                    folds.append((li, ce))
+                elif c1.startswith("ENDFOLD") and (len(c1) == 7 or not (c1[7].isalnum() or c1[7] == "_")):
+                    if not folds:
+                        self.err(li, ce, "expected a ;FOLD before this ;ENDFOLD (no fold is open)")
+                    doc.folds.append((folds.pop()[0], li))
+            if ce == 0:
+                continue
+            code = line[:ce]
+            if li == 0 and code.startswith("\xef\xbb\xbf"):   # UTF-8 byte order mark: trivia
+                code = "   " + code[3:]
+            if _WS.match(code):
+                continue
+            if "{" in code or "}" in code:
+                self.check_braces(li, code)
+            st = self.statement(li, code)
+            if st is not None:
+                stmts.append(st)
+        self.finish()
+        return doc
+
+    def check_braces(self, li, code):
+        scan = _STR.sub(_blank, code) if '"' in code else code
+        n_open = scan.count("{")
+        if n_open == scan.count("}"):
+            if n_open == 1 and scan.find("}") > scan.find("{"):
+                return
+            depth = 0
+            for m in _BRACE.finditer(scan):
+                depth += 1 if m.group() == "{" else -1
+                if depth < 0:
+                    break
+            else:
+                return
+        opens = []
+        for m in _BRACE.finditer(scan):
+            if m.group() == "{":
+                opens.append(m.start())
+            elif not opens:
+                self.err(li, m.start(), "expected a statement, found '}' without '{'")
+            else:
+                opens.pop()
+        end = len(scan.rstrip())
+        self.err(li, end, f"expected '}}' to close the aggregate opened at column {opens[-1] + 1}")
+
+    # ------------------------------------------------------------ statements
+    def statement(self, li, code):
+        m = _HEAD.match(code)
+        if not m:
+            col = len(code) - len(code.lstrip())
+            self.err(li, col, "expected a statement")
+        col0 = m.start(1)
+        kw = m.group(1).upper()
+        mode = self.mode
+        if kw == "&":
+            if mode != "top":
+                self.err(li, col0, "expected a statement (a '&' header is only allowed before DEF/DEFDAT)")
+            st = Stmt("header", "&", li, col0, code)
+            self.doc.headers.append(st)
+            return st
+        pos = m.end()
+        is_global = False
+        if kw == "GLOBAL":
+            m2 = _WORD.match(code, pos)
+            if not m2:
+                self.err(li, pos, "expected DEF, DEFFCT, DECL or INTERRUPT after GLOBAL")
+            kw = m2.group(1).upper()
+            pos = m2.end()
+            is_global = True
+        if mode == "dat":
+            return self.dat_statement(li, code, kw, col0, pos, is_global)
+        if mode in ("top", "between"):
+            return self.top_statement(li, code, kw, col0, pos, is_global)
+        if mode == "after_dat":
+            self.err(li, col0, "expected end of file after ENDDAT")
+        return self.body_statement(li, code, kw, col0, pos, is_global)
+
+    def top_statement(self, li, code, kw, col0, pos, is_global):
+        doc = self.doc
+        if kw in ("DEF", "DEFFCT"):
+            if doc.kind == "dat":
+                self.err(li, col0, "expected end of file (DEF after a DEFDAT)")
+            doc.kind = "src"
+            if kw == "DEF":
+                m = _DEF.match(code, pos)
+                if not m:
+                    self.err(li, pos, "expected 'name(parameters)' after DEF")
+                name, params = m.group(1), m.group(2)
+            else:
+                m = _DEFFCT.match(code, pos)
+                if not m:
+                    self.err(li, pos, "expected 'type name(parameters)' after DEFFCT")
+                name, params = m.group(2), m.group(3)
+            st = Stmt("def", kw, li, col0, code)
+            r = Routine(kw, name, params, is_global, st)
+            st.extra = r
+            doc.routines.append(r)
+            self.stack = [["END" if kw == "DEF" else "ENDFCT", r, r.body]]
+            self.mode = "def"
+            return st
+        if kw == "DEFDAT" and self.mode == "top" and doc.kind is None:
+            m = _DEFDAT.match(code, pos)
+            if not m:
+                self.err(li, pos, "expected a name after DEFDAT")
+            doc.kind = "dat"
+            doc.defdat = m.group(1)
+            doc.public = bool(m.group(2))
+            self.mode = "dat"
+            self.stack = [["ENDDAT", None, None]]
+            return Stmt("defdat", kw, li, col0, code)
+        if doc.kind == "src":
+            self.err(li, col0, "expected DEF or DEFFCT (code outside a routine)")
+        self.err(li, col0, "expected DEF, DEFFCT or DEFDAT")
+
+    def decl(self, li, code, col0, m, tname, name, dims, has_value, is_global, where, value_start=None):
+        """A declaration; its value (``has_value``) starts at ``value_start`` (default: where
+        the match ``m`` ends)."""
+        doc = self.doc
+        t = tname.upper()
+        if t in ("STRUC", "ENUM"):
+            doc.types.add(name.upper())
+            return Stmt("typedef", t, li, col0, code, name)
+        st = Stmt("decl", "DECL", li, col0, code, (t, name))
+        key = name.upper()
+        prev = doc.data.get(key)
+        if prev is not None and prev.decl is not None and where != "src":
+            self.err(li, col0, f"one declaration of {name}, found a second one (first at line {prev.decl.line})")
+        if has_value:
+            vs = m.end() if value_start is None else value_start
+            ve = len(code.rstrip())
+            if ve <= vs:
+                self.err(li, vs, "expected a value after '='")
+            ent = DataEntry(name, t, dims, st, ValueRef(li, vs, ve), is_global=is_global)
+            doc.data[key] = ent
+        else:
+            names = [(name, dims)]
+            rest = code[m.end(4) + (len(dims) if dims else 0):]
+            if rest.strip().startswith(","):
+                for nm in _NAMES.finditer(code, code.index(",", m.end(4))+1):
+                    names.append((nm.group(1), nm.group(2)))
+            for nm, dm in names:
+                other = doc.data.get(nm.upper())
+                if other is not None and other.decl is not None and where != "src":
+                    self.err(li, col0, f"one declaration of {nm}, found a second one (first at line {other.decl.line})")
+                doc.data[nm.upper()] = DataEntry(nm, t, dm, st, is_global=is_global)
+        return st
+
+    def plain_assign(self, li, line, m):
+        """``NAME = value`` in a routine body (no index, member, string, brace or comment),
+        as matched by ``_PLAIN_ASSIGN``: the statement :meth:`body_statement` makes of it."""
+        body = self.stack[-1][2]
+        if body is None:     # SWITCH without CASE: the general path reports it
+            return None
+        name = m.group(1)
+        vs, ve = m.span(2)
+        st = Stmt("assign", name.upper(), li, m.start(1), line.rstrip("\r\n"), (name, None, "", ValueRef(li, vs, ve)))
+        body.append(st)
+        return st
+
+    def dat_decl(self, li, line, m):
+        """``DECL [GLOBAL] TYPE NAME={flat aggregate}`` matched by ``_DAT_DECL`` (no comment,
+        no nested braces, no array): :meth:`decl` without the general path's steps."""
+        return self.decl(li, line.rstrip("\r\n"), m.start(1), m, m.group(3), m.group(4), None, True,
+                         m.group(2) is not None, "dat", value_start=m.start(5))
+
+    def dat_statement(self, li, code, kw, col0, pos, is_global):
+        doc = self.doc
+        if kw == "ENDDAT":
+            if code[pos:].strip():
+                self.err(li, pos, "expected end of line after ENDDAT")
+            self.mode = "after_dat"
+            self.stack = []
+            return Stmt("enddat", kw, li, col0, code)
+        if kw == "DECL":
+            m = _DECL.match(code, pos)
+            if not m:
+                self.err(li, pos, "expected a type and a name after DECL")
+            return self.decl(li, code, col0, m, m.group(3), m.group(4), m.group(5), bool(m.group(6)),
+                             is_global or bool(m.group(1)), "dat")
+        if kw in ("STRUC", "ENUM"):
+            m = _WORD.match(code, pos)
+            if not m:
+                self.err(li, pos, f"expected a name after {kw}")
+            doc.types.add(m.group(1).upper())
+            return Stmt("typedef", kw, li, col0, code, m.group(1))
+        if kw in ("EXT", "EXTFCT", "IMPORT", "SIGNAL", "EXTDEF", "EXTDEFFCT", "EXTP", "EXTFCTP"):
+            return Stmt("other", kw, li, col0, code)
+        m = _LVALUE.match(code, col0 if not is_global else 0)
+        if m and not is_global:
+            name, idx, members = m.group(1), m.group(2), m.group(3)
+            key = name.upper()
+            ve = len(code.rstrip())
+            if ve <= m.end():
+                self.err(li, m.end(), "expected a value after '='")
+            ref = ValueRef(li, m.end(), ve)
+            ent = doc.data.get(key)
+            if ent is None:
+                ent = doc.data[key] = DataEntry(name, None, None, None)
+            if members:
+                return Stmt("assign", key, li, col0, code, (name, idx, members, ref))
+            if idx is not None:
+                ent.elements[re.sub(r"\s+", "", idx)] = ref
+            else:
+                ent.value = ref
+            return Stmt("assign", key, li, col0, code, (name, idx, members, ref))
+        m = _DECL_NOKW.match(code, col0)
+        if m and m.group(1).upper() not in MOTIONS:
+            return self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)),
+                             is_global, "dat")
+        self.err(li, col0, "expected a declaration in the data list")
+
+    def body_statement(self, li, code, kw, col0, pos, is_global):
+        stack = self.stack
+        top = stack[-1]
+        if kw in MOTIONS:
+            st = Stmt("motion", kw, li, col0, code)
+        elif kw in _OPEN:
+            if top[2] is None:
+                self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
+            if kw == "IF" and not _THEN.match(code, pos):
+                self.err(li, len(code.rstrip()), "expected THEN at the end of the IF condition")
+            st = Stmt("block", kw, li, col0, code)
+            b = Block(kw, st)
+            body = None
+            if kw != "SWITCH":
+                body = []
+                b.branches.append((st, body))
+            st.extra = b
+            top[2].append(b)
+            stack.append([_OPEN[kw], b, body])
+            return st
+        elif kw in ("ELSE", "CASE", "DEFAULT"):
+            want = "IF" if kw == "ELSE" else "SWITCH"
+            b = top[1]
+            if not isinstance(b, Block) or b.kind != want:
+                self.err(li, col0, f"expected {top[0]} before {kw}" if top[0] else f"expected {kw} inside {want}")
+            if kw == "ELSE" and len(b.branches) > 1:
+                self.err(li, col0, "expected ENDIF (second ELSE)")
+            st = Stmt("branch", kw, li, col0, code, b)
+            body = []
+            b.branches.append((st, body))
+            top[2] = body
+            return st
+        elif kw in _CLOSE or kw in ("END", "ENDFCT"):
+            if top[0] != kw:
+                opener = top[1].head if top[1] is not None else None
+                what = f"{top[1].kind if isinstance(top[1], Block) else top[1].kind} at line {opener.li + 1}"
+                self.err(li, col0, f"expected {top[0]} to close {what}, found {kw}")
+            if kw in ("END", "ENDFCT") and code[pos:].strip():
+                self.err(li, pos, f"expected end of line after {kw}")
+            st = Stmt("end" if kw in ("END", "ENDFCT") else "endblock", kw, li, col0, code, top[1])
+            top[1].end = st
+            stack.pop()
+            if not stack:
+                self.mode = "between"
+            return st
+        elif kw in ("DEF", "DEFFCT", "DEFDAT"):
+            self.err(li, col0, f"expected {top[0]} before {kw}")
+        elif kw == "DECL":
+            m = _DECL.match(code, pos)
+            if not m:
+                self.err(li, pos, "expected a type and a name after DECL")
+            st = self.decl(li, code, col0, m, m.group(3), m.group(4), m.group(5), bool(m.group(6)),
+                           is_global, "src")
+        elif kw == "INTERRUPT":
+            st = Stmt("interrupt", kw, li, col0, code)
+        elif kw == "TRIGGER":
+            st = Stmt("trigger", kw, li, col0, code)
+        elif kw in _OTHER:
+            if kw in ("STRUC", "ENUM"):
+                m = _WORD.match(code, pos)
+                if m:
+                    self.doc.types.add(m.group(1).upper())
+            st = Stmt("other", kw, li, col0, code)
+        else:
+            m = _LVALUE.match(code, col0)
+            if m:
+                ve = len(code.rstrip())
+                if ve <= m.end():
+                    self.err(li, m.end(), "expected a value after '='")
+                st = Stmt("assign", m.group(1).upper(), li, col0, code,
+                          (m.group(1), m.group(2), m.group(3), ValueRef(li, m.end(), ve)))
+            elif _CALL.match(code, col0):
+                st = Stmt("call", kw, li, col0, code)
+            elif _LABEL.match(code, col0):
+                st = Stmt("label", kw, li, col0, code)
+            elif kw in BUILTIN_TYPES or kw in self.doc.types:
+                m = _DECL_NOKW.match(code, col0)
+                if not m:
+                    self.err(li, pos, f"expected a name after type {kw}")
+                st = self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)),
+                               is_global, "src")
+            else:
+                rest = code[pos:].strip()
+                if rest:
+                    self.err(li, col0, f"expected a statement, found unknown keyword '{code[col0:pos].strip()}'")
+                self.err(li, col0, f"expected a statement, found '{code[col0:pos].strip()}' "
+                                   "(a call needs parentheses)")
+        body = top[2]
+        if body is None:
+            self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
+        body.append(st)
+        return st
+
+    def finish(self):
+        doc = self.doc
+        line, col = _eof_pos(doc.lines)
+        if self.folds:
+            fl = self.folds[-1][0]
+            raise KrlSyntaxError(self.name, line, col, f"expected ;ENDFOLD to close the ;FOLD at line {fl + 1}")
+        if self.stack:
+            kwc, b, _ = self.stack[-1]
+            if b is None:
+                raise KrlSyntaxError(self.name, line, col, f"expected {kwc} to close DEFDAT {doc.defdat}")
+            what = f"{b.kind} {b.name}" if isinstance(b, Routine) else b.kind
+            raise KrlSyntaxError(self.name, line, col,
+                                 f"expected {kwc} to close {what} at line {b.head.li + 1}")
+        if doc.kind is None:
+            raise KrlSyntaxError(self.name, line, col, "expected DEF, DEFFCT or DEFDAT")
+
+
+def parse(data: bytes, name: str) -> Document:
+    """Parse the bytes of a KRL ``.src``/``.dat``/``$config.dat``/``$machine.dat`` file.
+
+    Parameters
+    ----------
+    data : bytes
+        File contents in any encoding (read as ISO-8859-1, one character per byte).
+    name : str
+        File name used in error messages.
+
+    Returns
+    -------
+    Document
+        ``Document.dump()`` returns ``data`` exactly.
+
+    Raises
+    ------
+    KrlSyntaxError
+        ``name:line:col: expected ...`` for malformed input.
+    """
+    if isinstance(data, str):
+        raise TypeError("krl.parse takes bytes (read the file in binary mode)")
+    data = bytes(data)
+    with paused_gc():   # one object per statement and no cycles: the collector only costs time here
+        lines = [b.decode("latin-1") for b in data.splitlines(True)]
+        return _Parser(name, lines).run()
