@@ -127,6 +127,7 @@ class Document:
         self.data: dict[str, DataEntry] = {}
         self.types: set[str] = set()
         self.folds: list[tuple[int, int]] = []    # (start li, end li)
+        self.warnings: list[str] = []             # 'file:line:col: message' (fold imbalance ...)
         self._orig: dict[int, str] = {}
         self._edits: dict[int, dict[int, tuple[int, str]]] = {}
 

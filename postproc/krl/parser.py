@@ -23,25 +23,29 @@ _HEAD = re.compile(r"[ \t\f\v]*(&|" + _ID + ")")
 _WORD = re.compile(r"[ \t]*(" + _ID + ")")
 _STR = re.compile(r'"[^"\r\n]*"')
 _CODE_WITH_STR = re.compile(r'[^;"\r\n]*(?:"[^"\r\n]*"[^;"\r\n]*)*')   # unrolled: one step per run
+# the inside of a subscript, brackets nested three deep: $OUT[GRIPPER[N].OUT3], S[A+B[C[1]]]
+_SUB = r"(?:[^\[\]\r\n]++|\[(?:[^\[\]\r\n]++|\[(?:[^\[\]\r\n]++|\[[^\[\]\r\n]*+\])*+\])*+\])*+"
 _LVALUE = re.compile(
-    r"[ \t]*(" + _ID + r")[ \t]*(?:\[([^\]]*)\])?((?:[ \t]*\.[ \t]*" + _ID + r"(?:[ \t]*\[[^\]]*\])?)*)[ \t]*=(?!=)[ \t]*"
+    r"[ \t]*(" + _ID + r")[ \t]*(?:\[(" + _SUB + r")\])?((?:[ \t]*\.[ \t]*" + _ID + r"(?:[ \t]*\[" + _SUB
+    + r"\])?)*)[ \t]*=(?!=)[ \t]*"
 )
 _CALL = re.compile(r"[ \t]*(" + _ID + r")[ \t]*\(")
 _LABEL = re.compile(r"[ \t]*" + _ID + r"[ \t]*:[ \t]*\Z")
 _DECL = re.compile(
-    r"[ \t]+(?:(GLOBAL)[ \t]+)?(?:(CONST)[ \t]+)?(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(=(?!=))?[ \t]*",
+    r"[ \t]+(?:(GLOBAL)[ \t]+)?(?:(CONST)[ \t]+)?(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[" + _SUB + r"\])?[ \t]*(=(?!=))?[ \t]*",
     re.I,
 )
 _DECL_NOKW = re.compile(
-    r"[ \t]*(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(=(?!=))?[ \t]*", re.I
+    r"[ \t]*(" + _ID + r")[ \t]+(" + _ID + r")[ \t]*(\[" + _SUB + r"\])?[ \t]*(=(?!=))?[ \t]*", re.I
 )
-_NAMES = re.compile(r"[ \t]*(" + _ID + r")[ \t]*(\[[^\]]*\])?[ \t]*(?:,|\Z)")
+_NAMES = re.compile(r"[ \t]*(" + _ID + r")[ \t]*(\[" + _SUB + r"\])?[ \t]*(?:,|\Z)")
 _DEF = re.compile(r"[ \t]+(" + _ID + r")[ \t]*\(([^)]*)\)[ \t]*\Z")
 _DEFFCT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]*\[[^\]]*\])?[ \t]+(" + _ID + r")[ \t]*\(([^)]*)\)[ \t]*\Z")
 _DEFDAT = re.compile(r"[ \t]+(" + _ID + r")(?:[ \t]+(PUBLIC))?[ \t]*\Z", re.I)
 _THEN = re.compile(r".*\bTHEN[ \t]*\Z", re.I | re.S)
 _WS = re.compile(r"[ \t\f\v]*\Z")
 _BRACE = re.compile(r"[{}]")
+_FOLD_START = frozenset("FfEe")
 # NAME=value in a routine: an identifier, '=', a value without strings, braces, comment
 _PLAIN_ASSIGN = re.compile(r"[ \t]*+(" + _ID + r")[ \t]*+=(?!=)[ \t]*+([^;\"{}\s](?:[^;\"{}\r\n]*[^;\"{}\s])?)"
                            r"[ \t]*+(?:\r\n|\n|\r)?\Z")
@@ -101,7 +105,6 @@ class _Parser:
         doc = self.doc
         lines = doc.lines
         stmts = doc.statements
-        folds = self.folds
         fast_decl = _DAT_DECL.match
         fast_assign = _PLAIN_ASSIGN.match
         for li, line in enumerate(lines):
@@ -128,14 +131,8 @@ class _Parser:
                 ce = line.find(";", 0, n)
                 if ce < 0:
                     ce = n
-            if ce < n:  # comment: folds
-                c1 = line[ce + 1:ce + 9].upper()
-                if c1.startswith("FOLD") and (len(c1) == 4 or not (c1[4].isalnum() or c1[4] == "_")):
-                    folds.append((li, ce))
-                elif c1.startswith("ENDFOLD") and (len(c1) == 7 or not (c1[7].isalnum() or c1[7] == "_")):
-                    if not folds:
-                        self.err(li, ce, "expected a ;FOLD before this ;ENDFOLD (no fold is open)")
-                    doc.folds.append((folds.pop()[0], li))
+            if ce < n and line[ce + 1:ce + 2] in _FOLD_START:   # ;FOLD or ;ENDFOLD
+                self.fold(li, line, ce)
             if ce == 0:
                 continue
             code = line[:ce]
@@ -150,6 +147,24 @@ class _Parser:
                 stmts.append(st)
         self.finish()
         return doc
+
+    def fold(self, li, line, ce):
+        """A comment that may open or close a fold. Folds are comments to the controller:
+        an imbalance is recorded as a warning, never refused."""
+        c1 = line[ce + 1:ce + 9].upper()
+        folds = self.folds
+        if c1.startswith("FOLD") and (len(c1) == 4 or not (c1[4].isalnum() or c1[4] == "_")):
+            folds.append((li, ce))
+        elif c1.startswith("ENDFOLD"):
+            if len(c1) > 7 and (c1[7].isalnum() or c1[7] == "_"):
+                self.warn(li, ce, f"{line[ce:ce + 12].strip()!r} read as ;ENDFOLD")
+            if not folds:
+                self.warn(li, ce, ";ENDFOLD without an open ;FOLD (ignored: folds are comments)")
+                return
+            self.doc.folds.append((folds.pop()[0], li))
+
+    def warn(self, li, col0, msg):
+        self.doc.warnings.append(f"{self.name}:{li + 1}:{col0 + 1}: {msg}")
 
     def check_braces(self, li, code):
         scan = _STR.sub(_blank, code) if '"' in code else code
@@ -266,9 +281,9 @@ class _Parser:
             doc.data[key] = ent
         else:
             names = [(name, dims)]
-            rest = code[m.end(4) + (len(dims) if dims else 0):]
-            if rest.strip().startswith(","):
-                for nm in _NAMES.finditer(code, code.index(",", m.end(4))+1):
+            tail = m.end()      # after the name, its dimensions and blanks: ',' for more names
+            if code.startswith(",", tail):
+                for nm in _NAMES.finditer(code, tail + 1):
                     names.append((nm.group(1), nm.group(2)))
             for nm, dm in names:
                 other = doc.data.get(nm.upper())
@@ -335,7 +350,7 @@ class _Parser:
             else:
                 ent.value = ref
             return Stmt("assign", key, li, col0, code, (name, idx, members, ref))
-        m = _DECL_NOKW.match(code, col0)
+        m = _DECL_NOKW.match(code, pos - len(kw))     # TYPE NAME without DECL (after GLOBAL, if any)
         if m and m.group(1).upper() not in MOTIONS:
             return self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)),
                              is_global, "dat")
@@ -417,7 +432,7 @@ class _Parser:
             elif _LABEL.match(code, col0):
                 st = Stmt("label", kw, li, col0, code)
             elif kw in BUILTIN_TYPES or kw in self.doc.types:
-                m = _DECL_NOKW.match(code, col0)
+                m = _DECL_NOKW.match(code, pos - len(kw))
                 if not m:
                     self.err(li, pos, f"expected a name after type {kw}")
                 st = self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)),
@@ -437,9 +452,8 @@ class _Parser:
     def finish(self):
         doc = self.doc
         line, col = _eof_pos(doc.lines)
-        if self.folds:
-            fl = self.folds[-1][0]
-            raise KrlSyntaxError(self.name, line, col, f"expected ;ENDFOLD to close the ;FOLD at line {fl + 1}")
+        for fl, fc in self.folds:
+            self.warn(fl, fc, ";FOLD never closed by ;ENDFOLD (ignored: folds are comments)")
         if self.stack:
             kwc, b, _ = self.stack[-1]
             if b is None:
@@ -474,6 +488,20 @@ def parse(data: bytes, name: str) -> Document:
     if isinstance(data, str):
         raise TypeError("krl.parse takes bytes (read the file in binary mode)")
     data = bytes(data)
+    _check_text(data, name)
     with paused_gc():   # one object per statement and no cycles: the collector only costs time here
         lines = [b.decode("latin-1") for b in data.splitlines(True)]
         return _Parser(name, lines).run()
+
+
+def _check_text(data: bytes, name: str) -> None:
+    """A NUL byte never occurs in KRL text (Latin-1 or UTF-8): the file is binary (an archive, an
+    image, a compiled module) or UTF-16, which the controller does not write."""
+    nul = data.find(b"\x00")
+    if nul < 0:
+        return
+    before = data[:nul].splitlines(True)
+    line = len(before) if before and not before[-1].endswith((b"\n", b"\r")) else len(before) + 1
+    col = len(before[-1]) + 1 if before and line == len(before) else 1
+    what = "UTF-16 text" if data[:2] in (b"\xff\xfe", b"\xfe\xff") else "binary data"
+    raise KrlSyntaxError(name, line, col, f"expected KRL text, found a NUL byte: not a text file ({what}?)")

@@ -19,10 +19,11 @@ GOOD_DAT = b"DEFDAT bad\r\nDECL E6POS XP1={X 1,Y 2,Z 3,A 0,B 90,C 0}\r\nENDDAT\r
 CASES = {
     # name: (src bytes, line, col, message fragment)
     "unterminated aggregate": (b"DEF bad( )\r\n  LIN {X 1,Y 2\r\nEND\r\n", 2, 15, "expected '}'"),
-    "stray ENDFOLD": (b"DEF bad( )\r\n  PTP XP1\r\n  ;ENDFOLD\r\nEND\r\n", 3, 3, "expected a ;FOLD"),
     "unknown motion keyword": (b"DEF bad( )\r\n  PTPX XP1\r\nEND\r\n", 2, 3, "unknown keyword 'PTPX'"),
     "truncated: DEF without END": (b"DEF bad( )\r\n  PTP XP1\r\n", 3, 1, "expected END"),
-    "truncated: fold not closed": (b"DEF bad( )\r\n;FOLD PTP P1\r\n  PTP XP1\r\nEND\r\n", 5, 1, "expected ;ENDFOLD"),
+    "binary file": (b"PK\x03\x04\x14\x00\x06\x00", 1, 6, "not a text file"),
+    "NUL byte in a program": (b"DEF bad( )\r\n  PTP XP1\x00\r\nEND\r\n", 2, 10, "not a text file"),
+    "UTF-16 program": ("DEF bad( )\r\nEND\r\n".encode("utf-16"), 1, 4, "not a text file (UTF-16"),
     "truncated: string": (b'DEF bad( )\r\n  MSG="abc\r\nEND\r\n', 2, 7, "expected '\"'"),
     "IF without ENDIF": (b"DEF bad( )\r\nIF $IN[1] THEN\r\n  PTP XP1\r\nEND\r\n", 4, 1, "expected ENDIF"),
     "IF without THEN": (b"DEF bad( )\r\nIF $IN[1]\r\nENDIF\r\nEND\r\n", 2, 10, "expected THEN"),
@@ -54,6 +55,8 @@ def test_call_of_user_routine_is_not_an_unknown_keyword():
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_cli_exits_2_with_location(tmp_path, case):
     data, line, col, frag = CASES[case]
+    if case == "UTF-16 program":
+        pytest.skip("the CLI's reader names UTF-16 before the parser sees it (postproc.fileio)")
     (tmp_path / "bad.src").write_bytes(data)
     (tmp_path / "bad.dat").write_bytes(GOOD_DAT)
     res = CliRunner().invoke(cli, ["targets", str(tmp_path / "bad.src")])

@@ -145,7 +145,7 @@ def _snapshot(doc):
     return ([(s.kind, s.kw, s.li, s.col0, s.code, repr(s.extra)) for s in doc.statements],
             {k: (e.name, e.type, e.dims, None if e.decl is None else e.decl.li, e.value, dict(e.elements),
                  e.is_global) for k, e in doc.data.items()},
-            doc.folds, doc.types, doc.defdat, doc.public)
+            doc.folds, doc.warnings, doc.types, doc.defdat, doc.public)
 
 
 def _both_paths(data: bytes, name: str):
