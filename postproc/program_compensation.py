@@ -117,8 +117,8 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
     Raises
     ------
     InputError
-        A TOOL_NO/BASE_NO that ``$config.dat`` does not define (or no ``$config.dat`` where
-        one is needed); an unreachable target unless ``allow_skip``.
+        Unless ``allow_skip``: a TOOL_NO/BASE_NO that ``$config.dat`` does not define (or no
+        ``$config.dat`` where one is needed), an unreachable target.
     """
     with paused_gc():   # one report per literal and many small lists, no cycles
         return _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse)
@@ -126,10 +126,13 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
 
 def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> ProgramCompensation:
     targets = program.targets
-    # a frame number the configuration does not define is an input error, not a skip
-    for t in targets:
-        if not t.compensable and _frame_definition_error(t.reason):
-            raise InputError(f"{t.motion_file or t.file}:{t.motion_line or t.line}: {t.name}: {t.reason}")
+    # a frame number the configuration does not define stops the run (like an unreachable
+    # target): with allow_skip its targets are reported not compensable
+    if not allow_skip:
+        for t in targets:
+            if not t.compensable and _frame_definition_error(t.reason):
+                raise InputError(f"{t.motion_file or t.file}:{t.motion_line or t.line}: {t.name}: {t.reason}"
+                                 "; use --allow-skip to keep its targets unchanged")
 
     def axes_status(t) -> int:
         s, _ = status_turn(robot, np.radians(t.axes_deg())[None, :])
@@ -158,6 +161,8 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
             motions_of[key].append(t.motion)
             uses_of[key].append(t)
         if t.compensable:
+            if t.warning and t.warning not in rep.warnings:
+                rep.warnings.append(t.warning)
             if t.kind in _CARTESIAN:
                 b = branch_of.get(key)
                 if b is None:

@@ -45,7 +45,16 @@ def report_csv(reports) -> str:
 
 @click.command("compensate")
 @click.argument("program", metavar="PROGRAM.src", type=click.Path(dir_okay=False))
-@click.option("--dat", type=click.Path(dir_okay=False), help="The program's .dat (default: beside the .src).")
+@click.option("--dat", multiple=True, type=click.Path(dir_okay=False),
+              help="The program's .dat (default: beside the .src), and shared data lists (DEFDAT name PUBLIC) "
+              "whose DECL GLOBAL points it uses; repeatable. Shared lists in the program's folder tree are found "
+              "without it. Each point is rewritten in the file that declares it.")
+@click.option("--lib", multiple=True, type=click.Path(file_okay=False, exists=True),
+              help="Folder with the sources of routines the program calls (searched, with the program's folder "
+              "tree, to follow what they do to $TOOL/$BASE); repeatable.")
+@click.option("--strict-frames", is_flag=True,
+              help="A target after a call whose source is not found is not compensable "
+              "(default: compensated with the frames before the call, and a warning naming the call).")
 @click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False), help="Error model from 'postproc fit'.")
 @click.option("--config", type=click.Path(dir_okay=False), help="$config.dat with TOOL_DATA/BASE_DATA.")
 @click.option("--machine", type=click.Path(dir_okay=False), help="$machine.dat with $ROBROOT.")
@@ -59,7 +68,8 @@ def report_csv(reports) -> str:
               help="Payload the program runs with; refused when the model was measured with another "
               "(default: the model's).")
 @json_option()
-def command(program, dat, model_path, config, machine, robot, outdir, in_place, report, allow_skip, payload_kg, as_json):
+def command(program, dat, lib, strict_frames, model_path, config, machine, robot, outdir, in_place, report, allow_skip,
+            payload_kg, as_json):
     """Compensate every literal Cartesian (and axis) target of a KRL program.
 
     For each target: IK on the nominal model honouring S/T (LIN/CIRC keep the Status of
@@ -70,8 +80,18 @@ def command(program, dat, model_path, config, machine, robot, outdir, in_place, 
     at run time, relative motions and targets whose tool or base cannot be followed are
     reported, not changed.
 
+    Tool and base are followed through the program as the controller sets them (inline
+    forms, BAS, $TOOL/$BASE, spline WITH) and through called routines, whose sources are
+    looked up in the program's folder tree (the whole R1 tree of a controller backup) and
+    in --lib folders. A target after a call that changes $TOOL/$BASE in a way that cannot be
+    followed is not compensable; after a call whose source is not found it is compensated
+    with a warning (not compensable with --strict-frames).
+
     Always compensate the taught program: compensating an already compensated program
     applies the correction twice.
+
+    Example: postproc compensate KRC/R1/Program/Wing/drill.src --model kr500.npz
+    --config KRC/R1/System/$config.dat -o out/ --report out/drill.csv
     """
     src = Path(program)
     if not src.is_file():
@@ -81,7 +101,7 @@ def command(program, dat, model_path, config, machine, robot, outdir, in_place, 
     if outdir is not None and in_place:
         raise InputError("-o and --in-place exclude each other")
     if in_place:
-        for p in (src, Path(dat) if dat else src.with_suffix(".dat")):
+        for p in (src, *([Path(d) for d in dat] or [src.with_suffix(".dat")])):
             bak = Path(str(p) + ".bak")
             if bak.exists():
                 raise InputError(f"{bak} exists: {p.name} was probably compensated in place already "
@@ -93,7 +113,7 @@ def command(program, dat, model_path, config, machine, robot, outdir, in_place, 
         model.check_robot(rob)
     if payload_kg is not None:
         model.check_payload(payload_kg)
-    prog = load_program(src, dat, config, machine)
+    prog = load_program(src, list(dat) or None, config, machine, lib=lib, strict_frames=strict_frames)
     inputs = [p for p in (prog.paths["src"], prog.paths["dat"]) if p is not None]
     if outdir is not None:
         out = Path(outdir)
@@ -106,12 +126,26 @@ def command(program, dat, model_path, config, machine, robot, outdir, in_place, 
                              f"({missing[0].name}, line {missing[0].motion_line}) need one: give --dat")
     # the predicted MSE is only shown in the report and the JSON: skip it otherwise
     result = compensate_program(prog, model, rob, allow_skip=allow_skip, with_mse=bool(report or as_json))
+    for w in prog.warnings():
+        click.echo(f"postproc: warning: {w}", err=True)
 
     files: dict = {}
-    for doc, path in ((prog.src, prog.paths["src"]), (prog.dat, prog.paths["dat"])):
-        if doc is None:
-            continue
-        target = Path(path) if in_place else Path(outdir) / Path(path).name
+    own = [d for d in (prog.src, prog.dat) if d is not None]
+    for doc in prog.documents():
+        if doc not in own and not doc.modified:
+            continue       # a shared data list none of whose points was rewritten
+        path = prog.path_of(doc)
+        target = path if in_place else Path(outdir) / path.name
+        if doc not in own:
+            inputs.append(path)
+            if in_place and Path(str(path) + ".bak").exists():
+                raise InputError(f"{path}.bak exists: {path.name} was probably compensated in place already; "
+                                 "restore or remove the backup first")
+            if not in_place and target.resolve() == path.resolve():
+                raise InputError(f"{outdir}: is the folder of the shared data list {path.name}; choose another -o")
+        if target in files:
+            raise InputError(f"{path}: two files would be written as {target}; compensate with --in-place "
+                             "or give the shared data list another name")
         files[target] = doc.dump()
     if report:
         rp = Path(report)
@@ -131,6 +165,7 @@ def command(program, dat, model_path, config, machine, robot, outdir, in_place, 
         echo_json({
             "program": str(src), "written": [str(p) for p in files], "compensated": result.n_compensated,
             "not_compensated": n_not, "unreachable": [r.name for r in result.unreachable],
+            "warnings": prog.warnings(),
             "targets": [r.to_json() for r in result.reports],
         })
         return

@@ -23,24 +23,38 @@ def _path(p: str | None, what: str) -> Path | None:
 
 @click.command("targets")
 @click.argument("program", metavar="PROGRAM.src")
-@click.option("--dat", "dat", default=None, metavar="PROGRAM.dat",
-              help="Data list of the program (default: the .dat beside the .src).")
+@click.option("--dat", "dat", multiple=True, metavar="FILE.dat",
+              help="Data list of the program (default: the .dat beside the .src), and shared data lists "
+              "(DEFDAT name PUBLIC) whose DECL GLOBAL points it uses; repeatable.")
+@click.option("--lib", multiple=True, type=click.Path(file_okay=False, exists=True),
+              help="Folder with sources of routines the program calls (searched with the program's folder tree); "
+              "repeatable.")
+@click.option("--strict-frames", is_flag=True,
+              help="A target after a call whose source is not found is not compensable (default: a warning).")
 @click.option("--config", "config", default=None, metavar="$config.dat",
               help="$config.dat with TOOL_DATA/BASE_DATA (without it tool and base frames are unknown).")
 @click.option("--machine", "machine", default=None, metavar="$machine.dat",
               help="$machine.dat with $ROBROOT (default: $ROBROOT = NULLFRAME).")
 @json_option()
-def command(program, dat, config, machine, as_json):
+def command(program, dat, lib, strict_frames, config, machine, as_json):
     """List every target of PROGRAM.src: name, file:line, motion, tool, base, compensable or why not.
 
     Targets are listed in execution order (FOR loops with literal bounds unrolled, one
-    line per use), then declared positions no motion uses.
+    line per use), then declared positions no motion uses. Called routines are followed
+    through their sources (the program's folder tree, the whole R1 tree of a controller
+    backup, and --lib folders) to know the tool and base after each call.
+
+    Example: postproc targets KRC/R1/Program/Cell/station1.src --config KRC/R1/System/$config.dat
     """
     src = _path(program, "program")
-    prog = load_program(src, _path(dat, "data list"), _path(config, "$config.dat"), _path(machine, "$machine.dat"))
-    if dat is None and prog.dat is None:
+    dats = [_path(d, "data list") for d in dat]
+    prog = load_program(src, dats or None, _path(config, "$config.dat"), _path(machine, "$machine.dat"), lib=lib,
+                        strict_frames=strict_frames)
+    if not dats and prog.dat is None:
         click.echo(f"postproc: warning: no .dat found beside {program}", err=True)
     targets = prog.targets
+    for w in prog.warnings():
+        click.echo(f"postproc: warning: {w}", err=True)
     if as_json:
         echo_json([t.to_dict() for t in targets])
         return
@@ -48,7 +62,7 @@ def command(program, dat, config, machine, as_json):
     for t in targets:
         where = f"{Path(t.file).name}:{t.line}"
         motion = "-" if t.motion is None else f"{t.motion}@{t.motion_line}"
-        status = "yes" if t.compensable else f"no: {t.reason}"
+        status = ("yes" if t.compensable else f"no: {t.reason}") + (f" (warning: {t.warning})" if t.warning else "")
         rows.append((str(t.index), t.name, where, motion, t.kind or "-", t.tool or "?", t.base or "?", status))
     widths = [max(len(r[i]) for r in rows) for i in range(7)]
     for r in rows:

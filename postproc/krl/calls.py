@@ -44,11 +44,13 @@ MAX_FILES = 20000
 def program_root(src_path) -> Path:
     """The folder tree searched for a program's called routines: its folder, or the ``R1``
     folder of a controller backup it lies in (``.../KRC/R1/Program/Cell/prog.src``)."""
-    folder = Path(src_path).resolve().parent
-    for anc in [folder, *folder.parents][:6]:
+    given = Path(src_path).parent
+    folder = given.resolve()
+    for k, anc in enumerate([folder, *folder.parents][:6]):
         if anc.name.upper() == "R1":
-            return anc
-    return folder
+            # named as the user named the program (a relative path stays relative)
+            return Path(os.path.relpath(anc)) if not given.is_absolute() else anc
+    return given
 
 
 class Library:
@@ -188,6 +190,20 @@ class Library:
         """Every document read (for their warnings)."""
         docs = [d for u in self.units for d in (u.src, u.dat) if d is not None]
         return docs + list(self._public or ())
+
+
+def _add_caveat(caveat: str | None, note: str) -> str:
+    """Caveats of several calls not found, joined (the first three named, the rest counted)."""
+    if not caveat:
+        return note
+    if note in caveat:
+        return caveat
+    parts = caveat.split("; ")
+    if len(parts) >= 3:
+        head, more = parts[:3], parts[3:]
+        n = int(more[0].split()[1]) + 1 if more else 1
+        return "; ".join(head + [f"and {n} more calls whose source was not found"])
+    return f"{caveat}; {note}"
 
 
 def _routine_in(u: Unit, up: str):
@@ -341,8 +357,8 @@ class CallsStage:
                 tool=unknown_frame(f"{where} may change $TOOL (its source was not found; --strict-frames)"),
                 base=unknown_frame(f"{where} may change $BASE (its source was not found; --strict-frames)"))
         note = f"{where}: its source was not found, taken as leaving $TOOL/$BASE unchanged"
-        return state._replace(tool=state.tool._replace(caveat=state.tool.caveat or note),
-                              base=state.base._replace(caveat=state.base.caveat or note))
+        return state._replace(tool=state.tool._replace(caveat=_add_caveat(state.tool.caveat, note)),
+                              base=state.base._replace(caveat=_add_caveat(state.base.caveat, note)))
 
     def _after_call(self, where: str, before: State, out: State) -> State:
         """Frames a call changed in a way that cannot be followed are named after the call."""

@@ -12,6 +12,7 @@ per module, so one module's ``XP1`` is not another's (variables of the global li
 
 from __future__ import annotations
 
+import os
 import re
 from typing import NamedTuple
 
@@ -106,6 +107,12 @@ class DeclarationsStage:
         self.modes: dict[str, list] = {}
         self.mods: dict[str, list] = {}
         self.units: list[Unit] = []
+
+    def at(self, st) -> str:
+        """Where a statement is, for a message: ``line N`` in the program, ``file:N`` elsewhere."""
+        if self.unit.is_main:
+            return f"line {st.line}"
+        return f"{os.path.basename(self.unit.src.name)}:{st.line}"
 
     @property
     def src(self) -> Document:

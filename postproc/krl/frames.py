@@ -88,7 +88,8 @@ def initial_state(corr: str | None = None) -> State:
 def _pick_frame(frames: list[FrameRef], reason: str) -> FrameRef:
     k0 = frames[0].key()
     if any(f.key() != k0 for f in frames[1:]):
-        return unknown_frame(reason)
+        why = next((f.reason for f in frames if f.reason), None)     # the path that lost the frame says why
+        return unknown_frame(f"{reason} ({why})" if why else reason)
     return next((f for f in frames if f.caveat), frames[0])
 
 
@@ -232,10 +233,10 @@ class FramesStage:
             field_name = members.strip().lstrip(".").strip().upper()
             if field_name in ("TOOL_NO", "BASE_NO"):
                 n = self._int_of(text)
-                value = Unk(f"FDAT_ACT{members.strip()}={text} (line {st.line}) not known statically") if n is None else n
+                value = Unk(f"FDAT_ACT{members.strip()}={text} ({self.at(st)}) not known statically") if n is None else n
             elif field_name == "IPO_FRAME":
                 up = text.upper()
-                value = up if up in ("#BASE", "#TCP") else Unk(f"FDAT_ACT.IPO_FRAME={text} (line {st.line})")
+                value = up if up in ("#BASE", "#TCP") else Unk(f"FDAT_ACT.IPO_FRAME={text} ({self.at(st)})")
             else:
                 return state          # POINT2[], TQ_STATE: not frames
             return state._replace(fdat=state.fdat._replace(**{field_name.lower() if field_name != "IPO_FRAME"
@@ -255,7 +256,7 @@ class FramesStage:
             if ipo is not None:
                 fd = fd._replace(ipo=ipo.upper())
             return state._replace(fdat=fd._replace(label=f"{{...}}@{st.line}"))
-        return state._replace(fdat=Fdat.unknown(f"FDAT_ACT={text} (line {st.line}) not a literal FDAT"))
+        return state._replace(fdat=Fdat.unknown(f"FDAT_ACT={text} ({self.at(st)}) not a literal FDAT"))
 
     def _frames_from_fdat(self, state: State, st: Stmt) -> State:
         """BAS's FRAMES: $IPO_MODE, $TOOL, $BASE from FDAT_ACT."""
@@ -283,13 +284,13 @@ class FramesStage:
             n = self._int_of(arg)
             which = "tool" if cmd == "TOOL" else "base"
             if n is None:
-                return state._replace(**{which: unknown_frame(f"BAS(#{cmd},{arg}) at line {st.line}: "
+                return state._replace(**{which: unknown_frame(f"BAS(#{cmd},{arg}) at {self.at(st)}: "
                                                               "number not known statically")})
             fr = self._bas_tool(n, state) if cmd == "TOOL" else self._bas_base(n, state)
             return state._replace(**{which: fr})
         if cmd == "EX_BASE":
-            return state._replace(base=unknown_frame(f"BAS(#EX_BASE) at line {st.line}: base on an external kinematic"))
-        r = f"BAS(#{cmd}) at line {st.line} is not a KSS BAS command"
+            return state._replace(base=unknown_frame(f"BAS(#EX_BASE) at {self.at(st)}: base on an external kinematic"))
+        r = f"BAS(#{cmd}) at {self.at(st)} is not a KSS BAS command"
         return state._replace(tool=unknown_frame(r), base=unknown_frame(r))
 
     # ---------------------------------------------------------- assignments
@@ -301,19 +302,19 @@ class FramesStage:
             return self._assign_fdat(st, state)
         if kw in CORRECTIONS:
             text = self.src.original_line(st.li)[ref.start:ref.end].strip().upper()
-            return state._replace(corr=None if text == "FALSE" else f"{kw}={text} at line {st.line}: "
+            return state._replace(corr=None if text == "FALSE" else f"{kw}={text} at {self.at(st)}: "
                                   "BAS composes the frame with a correction known only at run time")
         if kw in ("$TOOL", "$BASE"):
             which = "tool" if kw == "$TOOL" else "base"
             if members or idx is not None:
-                return state._replace(**{which: unknown_frame(f"{kw}{members} changed at run time (line {st.line})")})
+                return state._replace(**{which: unknown_frame(f"{kw}{members} changed at run time ({self.at(st)})")})
             text = self.src.original_line(st.li)[ref.start:ref.end]
             return state._replace(**{which: self.eval_frame(st, text, ref.start, kw, state)})
         if kw == "$IPO_MODE":
             text = self.src.original_line(st.li)[ref.start:ref.end].strip().upper()
             if text in ("#BASE", "#TCP"):
                 return state._replace(ipo=(text, None))
-            return state._replace(ipo=(None, f"$IPO_MODE={text} (line {st.line})"))
+            return state._replace(ipo=(None, f"$IPO_MODE={text} ({self.at(st)})"))
         return state
 
     def eval_frame(self, st: Stmt, text: str, offset: int, what: str, state: State) -> FrameRef:
@@ -332,7 +333,7 @@ class FramesStage:
         label = ":".join(labels)
         if reason is not None:
             return FrameRef(label if len(parts) > 1 or labels[0] != text.strip() else labels[0], None,
-                            f"{what} = {text.strip()} (line {st.line}): {reason}")
+                            f"{what} = {text.strip()} ({self.at(st)}): {reason}")
         return FrameRef(label, mats[0] if len(mats) == 1 else compose(*mats))
 
     def _frame_operand(self, st, p, off, composed, state: State) -> FrameRef:
@@ -444,13 +445,13 @@ class FramesStage:
             return (None, fd.ipo.reason) if type(fd.ipo) is Unk else (fd.ipo, None)
         if rhs.strip().upper() in ("#BASE", "#TCP"):
             return (rhs.strip().upper(), None)
-        return (None, f"$IPO_MODE={rhs.strip()} (line {st.line})")
+        return (None, f"$IPO_MODE={rhs.strip()} ({self.at(st)})")
 
     def after_with(self, before: State, inner: State, st: Stmt) -> State:
         """After a spline motion or block whose WITH changed a frame, that frame is not relied on."""
         out = before
         if inner.tool.key() != before.tool.key():
-            out = out._replace(tool=unknown_frame(f"$TOOL after the WITH clause at line {st.line} is not followed"))
+            out = out._replace(tool=unknown_frame(f"$TOOL after the WITH clause at {self.at(st)} is not followed"))
         if inner.base.key() != before.base.key():
-            out = out._replace(base=unknown_frame(f"$BASE after the WITH clause at line {st.line} is not followed"))
+            out = out._replace(base=unknown_frame(f"$BASE after the WITH clause at {self.at(st)} is not followed"))
         return out

@@ -122,7 +122,7 @@ class _Resolver(DeclarationsStage, FramesStage, MotionsStage, CallsStage):
                 kind == "SWITCH" and any(h.kw == "DEFAULT" for h, _ in b.branches))
             if not has_else:
                 ends.append(state)
-            return merge(ends, f"the branches of {kind} at line {b.head.line}")
+            return merge(ends, f"the branches of {kind} at {self.at(b.head)}")
         if kind in ("SPLINE", "PTP_SPLINE"):
             inner = self.with_clause(b.head, state, len(b.head.kw))
             for head, body in b.branches:
@@ -166,7 +166,7 @@ class _Resolver(DeclarationsStage, FramesStage, MotionsStage, CallsStage):
         saved_prev = self.prev
         end1 = self.run(body, state, False)
         self.prev = saved_prev
-        what = f"iterations of the {kind} loop at line {b.head.line}"
+        what = f"iterations of the {kind} loop at {self.at(b.head)}"
         entry = merge([state, end1], what)
         end = self.run(body, entry, record)
         if kind in ("LOOP", "REPEAT"):
