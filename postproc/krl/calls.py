@@ -192,6 +192,19 @@ class Library:
         return docs + list(self._public or ())
 
 
+def _statements(nodes):
+    """Every statement of a routine body, block heads included, in order."""
+    from .document import Block
+
+    for node in nodes:
+        if type(node) is Block:
+            for head, body in node.branches:
+                yield head
+                yield from _statements(body)
+        else:
+            yield node
+
+
 def _add_caveat(caveat: str | None, note: str) -> str:
     """Caveats of several calls not found, joined (the first three named, the rest counted)."""
     if not caveat:
@@ -290,6 +303,9 @@ class CallsStage:
         r = self.unit.routines.get(up)
         if r is not None:
             return self.unit, r
+        r = self.main.routines.get(up)
+        if r is not None and r.is_global:       # a GLOBAL DEF of the program, called from elsewhere
+            return self.main, r
         return None if self.library is None else self.library.find(up)
 
     def _load_callees(self) -> None:
@@ -352,13 +368,17 @@ class CallsStage:
         return self._after_call(where, state, out)
 
     def _not_found(self, where: str, state: State) -> State:
+        """A routine whose source is not found: assumed to leave the frames (and FDAT_ACT) as they
+        are, with a caveat for every target reached with them; unknown with ``strict_frames``."""
         if self.strict_frames:
             return state._replace(
                 tool=unknown_frame(f"{where} may change $TOOL (its source was not found; --strict-frames)"),
-                base=unknown_frame(f"{where} may change $BASE (its source was not found; --strict-frames)"))
+                base=unknown_frame(f"{where} may change $BASE (its source was not found; --strict-frames)"),
+                fdat=Fdat.unknown(f"{where} may change FDAT_ACT (its source was not found; --strict-frames)"))
         note = f"{where}: its source was not found, taken as leaving $TOOL/$BASE unchanged"
         return state._replace(tool=state.tool._replace(caveat=_add_caveat(state.tool.caveat, note)),
-                              base=state.base._replace(caveat=_add_caveat(state.base.caveat, note)))
+                              base=state.base._replace(caveat=_add_caveat(state.base.caveat, note)),
+                              fdat=state.fdat._replace(caveat=_add_caveat(state.fdat.caveat, note)))
 
     def _after_call(self, where: str, before: State, out: State) -> State:
         """Frames a call changed in a way that cannot be followed are named after the call."""
@@ -386,7 +406,7 @@ class CallsStage:
     def _follow(self, st: Stmt, call: Call, unit: Unit, r: Routine, state: State) -> State:
         """The state after running routine ``r`` of ``unit`` from ``state`` (cached)."""
         bindings = self._bind(r, call, st, state)
-        key = (id(r), state.key(), tuple((k, v if type(v) is int else v.key()) for k, v in bindings.items()))
+        key = (id(r), state.full_key(), tuple((k, v if type(v) is int else v.key()) for k, v in bindings.items()))
         hit = self.effects.get(key)
         if hit is None:
             saved = (self._context(), self.prev)
@@ -399,10 +419,15 @@ class CallsStage:
                 self.active.pop()
                 self._restore(saved[0])
                 self.prev = saved[1]
-            hit = self.effects[key] = (out, self.n_motions != n0)
-        out, moved = hit
+            # what the routine changed (a later call from an equal state reuses it)
+            hit = self.effects[key] = (out, self.n_motions != n0, out.tool is state.tool, out.base is state.base,
+                                       out.fdat is state.fdat)
+        out, moved, same_tool, same_base, same_fdat = hit
         if moved:
             self.prev = None      # the next motion starts where the routine left the robot
+        if same_tool or same_base or same_fdat:
+            out = out._replace(tool=state.tool if same_tool else out.tool, base=state.base if same_base else out.base,
+                               fdat=state.fdat if same_fdat else out.fdat)
         return out
 
     # ------------------------------------------------------- interrupts, triggers
@@ -455,6 +480,30 @@ class CallsStage:
             reason = f"{r.name} is not called from {main_name}"
             return State(unknown_frame(reason), unknown_frame(reason), Fdat.unknown(reason), (None, reason))
         return merge(states, f"the calls of {r.name}")
+
+    def local_order(self) -> list[Routine]:
+        """The program's routines after the main one, callers before the routines they call (so
+        that a routine is resolved once all its call sites in the file are known)."""
+        routines = self.main.routines
+        order, seen = [], set()
+
+        def visit(r):
+            seen.add(id(r))
+            for st in _statements(r.body):
+                if "(" in st.code:
+                    for c in self._calls(st):
+                        callee = routines.get(c.name.upper())
+                        if callee is not None and id(callee) not in seen:
+                            visit(callee)
+            order.append(r)
+
+        first = self.main.src.routines[0]
+        visit(first)
+        for r in self.main.src.routines:
+            if id(r) not in seen:
+                visit(r)
+        order.reverse()
+        return [r for r in order if r is not first]
 
     def unbound_params(self, r: Routine) -> dict:
         names = [p.split(":")[0].strip().upper() for p in r.params.split(",")] if r.params.strip() else []

@@ -124,7 +124,7 @@ class DeclarationsStage:
 
     # ------------------------------------------------------------ run-time writes
     def _add_unit(self, unit: Unit) -> None:
-        """Record a module's parameter modes and run-time writes (before any walk)."""
+        """Record a module and the parameter modes of its routines and EXT declarations."""
         self.units.append(unit)
         modes = self.modes
         for r in unit.src.routines:
@@ -137,8 +137,12 @@ class DeclarationsStage:
                     m = _EXT.search(st.code)
                     if m:
                         modes.setdefault(m.group(1).upper(), param_modes(m.group(2)))
-        for r in unit.src.routines:
-            self._collect_mods(unit, r.body, 0, r.name.upper())
+
+    def _collect_all_mods(self) -> None:
+        """The run-time writes of every module (once all parameter modes are known)."""
+        for unit in self.units:
+            for r in unit.src.routines:
+                self._collect_mods(unit, r.body, 0, r.name.upper())
 
     def _collect_mods(self, unit, nodes, depth, routine):
         mods = self.mods

@@ -53,12 +53,14 @@ class Unk(NamedTuple):
 
 
 class Fdat(NamedTuple):
-    """FDAT_ACT: TOOL_NO, BASE_NO, IPO_FRAME (a value or :class:`Unk`), and the FDAT it was copied from."""
+    """FDAT_ACT: TOOL_NO, BASE_NO, IPO_FRAME (a value or :class:`Unk`), the FDAT it was copied
+    from, and a caveat the frames BAS makes of it inherit (see :attr:`FrameRef.caveat`)."""
 
     label: str | None
     tool_no: object
     base_no: object
     ipo: object
+    caveat: str | None = None
 
     @classmethod
     def unknown(cls, reason: str) -> "Fdat":
@@ -78,6 +80,10 @@ class State(NamedTuple):
 
     def key(self):
         return (self.tool.key(), self.base.key(), self.fdat, self.ipo, self.corr, self.hazard)
+
+    def full_key(self):
+        """:meth:`key` with the caveats (what a call's effect may depend on)."""
+        return (self.key(), self.tool.caveat, self.base.caveat)
 
 
 def initial_state(corr: str | None = None) -> State:
@@ -100,7 +106,10 @@ def merge(states: list[State], what: str) -> State:
         return next((s for s in states if s.tool.caveat or s.base.caveat), first)
     tool = _pick_frame([s.tool for s in states], f"tool differs between {what}")
     base = _pick_frame([s.base for s in states], f"base differs between {what}")
-    fdat = first.fdat if all(s.fdat == first.fdat for s in states) else Fdat.unknown(f"FDAT_ACT differs between {what}")
+    if all(s.fdat[:4] == first.fdat[:4] for s in states):
+        fdat = next((s.fdat for s in states if s.fdat.caveat), first.fdat)
+    else:
+        fdat = Fdat.unknown(f"FDAT_ACT differs between {what}")
     ipo = first.ipo if all(s.ipo == first.ipo for s in states) else (None, f"$IPO_MODE differs between {what}")
     corr = next((s.corr for s in states if s.corr), None)
     hazard = next((s.hazard for s in states if s.hazard), None)
@@ -265,7 +274,9 @@ class FramesStage:
         tool = unknown_frame(t.reason) if type(t) is Unk else self._bas_tool(t, state)
         base = unknown_frame(b.reason) if type(b) is Unk else self._bas_base(b, state)
         ipo = (None, ipo.reason) if type(ipo) is Unk else (ipo, None)
-        if tool is state.tool and base is state.base and state.ipo == ipo:
+        if fd.caveat:       # a call whose source was not found may have changed FDAT_ACT
+            tool, base = tool._replace(caveat=fd.caveat), base._replace(caveat=fd.caveat)
+        elif tool is state.tool and base is state.base and state.ipo == ipo:
             return state      # the usual case: the next point of the same tool and base
         return State(tool, base, fd, ipo, state.corr, state.hazard)
 

@@ -54,6 +54,7 @@ class _Resolver(DeclarationsStage, FramesStage, MotionsStage, CallsStage):
         self._init_calls(library)
         self._add_unit(main)
         self._load_callees()
+        self._collect_all_mods()
         self.robroot = self._robroot(machine)
 
     def _discover_global_dats(self) -> bool:
@@ -181,7 +182,7 @@ class _Resolver(DeclarationsStage, FramesStage, MotionsStage, CallsStage):
         main = src.routines[0]
         self.routine_name = main.name.upper()
         self.run(main.body, initial_state(self._initial_corrections()), True)
-        for r in src.routines[1:]:
+        for r in self.local_order():
             self.routine_name = r.name.upper()
             self.prev = None
             self.loopvars = {}
