@@ -199,12 +199,12 @@ def _compensate_program(program, model, robot, allow_skip, tol_mm, with_mse) -> 
         poses = root_from_base @ frame_to_matrix(frames)
         uses = [first_use[k] for k in ks]
         # the controller reads T on PTP only; a LIN/CIRC/spline end point follows from its
-        # start, so its written T is only a preference (it may cross A4/A6 = 0 when compensated)
+        # start, so its written T is only a preference (it may cross A1/A4/A6 = 0 when compensated)
         # soft only when no use is a PTP: one PTP use makes the written T binding
         soft = np.array([all(mo in _KEEPS_START_STATUS for mo in motions_of[k]) for k in ks])
         res = compensate_cartesian(robot, model, poses, tool=tool, status=status[uses], turn=turn[uses], tol_mm=tol_mm,
                                    with_mse=with_mse)
-        # A command that crosses A4/A6 = 0 (taught a hair from 0) needs the other Turn bit:
+        # A command that crosses A1/A4/A6 = 0 (taught a hair from 0) needs the other Turn bit:
         # solve it next to the taught configuration; a PTP then gets that bit rewritten
         # (the controller would stop at the software limit otherwise), a LIN does not need it
         retry = res.reason == TURN_UNREACHABLE

@@ -75,10 +75,11 @@ def command(program, dat, lib, strict_frames, model_path, config, machine, robot
     For each target: IK on the nominal model honouring S/T (LIN/CIRC keep the Status of
     their start point), predicted error e(θ), then the fixed point
     command = target − e(θ(command)) to 1e-4 mm. Orientation and S/T stay as programmed;
-    no other byte of the program changes (one exception, reported: a PTP taught within 1°
-    of A4/A6 = 0 whose command crosses 0 gets that Turn bit rewritten). Targets computed
-    at run time, relative motions and targets whose tool or base cannot be followed are
-    reported, not changed.
+    no other byte of the program changes (one exception, reported: a PTP target whose
+    command moves A1, A4 or A6 across 0, solved within 1° of the taught axes, gets that
+    axis' Turn bit rewritten; LIN/CIRC/spline targets keep T). Targets computed at run
+    time, relative motions and targets whose tool or base cannot be followed are reported,
+    not changed.
 
     Tool and base are followed through the program as the controller sets them (inline
     forms, BAS, $TOOL/$BASE, spline WITH) and through called routines, whose sources are
