@@ -1,0 +1,164 @@
+"""Compensating programs of real cell layouts: shared data lists, called routines, broken folds,
+undefined frames, and the Turn rule on A1."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from postproc import krl
+from postproc.krl import load_program
+
+from tests.compensate.conftest import BASE, TOOL, run
+
+CELL = Path(__file__).resolve().parents[1] / "krl" / "cells" / "kss8"
+R1 = CELL / "KRC" / "R1"
+
+
+def _copy_cell(tmp_path) -> Path:
+    dst = tmp_path / "cell"
+    shutil.copytree(CELL, dst)
+    return dst
+
+
+def _changed_tokens(before: bytes, after: bytes) -> list[tuple[int, str, str]]:
+    """(line, old, new) of every differing line; the lines must differ in numbers only."""
+    out = []
+    for i, (a, b) in enumerate(zip(before.splitlines(True), after.splitlines(True)), 1):
+        if a != b:
+            out.append((i, a.decode("latin-1"), b.decode("latin-1")))
+    assert len(before.splitlines()) == len(after.splitlines())
+    return out
+
+
+def test_kss8_cell_compensated_with_its_shared_list_and_library(fitted_model, tmp_path):
+    cell = _copy_cell(tmp_path)
+    r1 = cell / "KRC" / "R1"
+    inputs = {p: p.read_bytes() for p in cell.rglob("*") if p.is_file()}
+    out = tmp_path / "out"
+    r = run("compensate", r1 / "Program/Wing/wing_drill.src", "--model", fitted_model, "--config",
+            r1 / "System/$config.dat", "--machine", r1 / "Mada/$machine.dat", "--lib", cell / "cell_library",
+            "-o", out, "--report", tmp_path / "rep.json", "--allow-skip")
+    assert r.exit_code == 0, r.output
+    assert "$config.dat:285:1: ;ENDFOLD without an open ;FOLD" in r.stderr          # warned, not refused
+    assert sorted(p.name for p in out.iterdir()) == ["cellpoints.dat", "wing_drill.dat", "wing_drill.src"]
+    assert all(p.read_bytes() == data for p, data in inputs.items())               # inputs untouched
+    rep = {row["name"]: row for row in json.loads((tmp_path / "rep.json").read_text())}
+    park = rep["XPARK_FWD"]
+    assert park["compensated"] and Path(park["file"]).name == "cellpoints.dat"
+    assert any("GLOBAL in" in w for w in park["warnings"])
+    for name in ("XP1", "XP2", "XP3", "XP5", "XP8", "XP9", "XP10", "P_HOLE[1]"):
+        assert rep[name]["compensated"], (name, rep[name]["warnings"])
+    for name, fragment in (("XP4", "CALL set_fixture_base at"), ("XP6", "CALL probe_part at"),
+                           ("XP7", "CALL probe_part at"), ("XP11", "#EASYS")):
+        assert not rep[name]["compensated"] and any(fragment in w for w in rep[name]["warnings"]), name
+    # the shared list: only XPARK_FWD's X, Y, Z changed, in place
+    src_cp = r1 / "Program/Common/cellpoints.dat"
+    diff = _changed_tokens(src_cp.read_bytes(), (out / "cellpoints.dat").read_bytes())
+    assert [d[0] for d in diff] == [6]
+    old = krl.parse(src_cp.read_bytes(), "a.dat")
+    new = krl.parse((out / "cellpoints.dat").read_bytes(), "b.dat")
+    a = old.aggregate(old.data["XPARK_FWD"].value).texts
+    b = new.aggregate(new.data["XPARK_FWD"].value).texts
+    assert {k for k in a if a[k] != b[k]} <= {"X", "Y", "Z"} and a != b
+    np.testing.assert_allclose([float(b[k]) for k in "XYZ"], park["compensated_values"], atol=1e-4)
+    # the untraceable targets kept their numbers
+    wd_old = krl.parse((r1 / "Program/Wing/wing_drill.dat").read_bytes(), "a.dat")
+    wd_new = krl.parse((out / "wing_drill.dat").read_bytes(), "b.dat")
+    for name in ("XP4", "XP6", "XP7", "XP11"):
+        assert wd_old.value_text(wd_old.data[name].value) == wd_new.value_text(wd_new.data[name].value)
+
+
+def test_in_place_keeps_backups_of_the_shared_list_too(fitted_model, tmp_path):
+    cell = _copy_cell(tmp_path)
+    r1 = cell / "KRC" / "R1"
+    shared = r1 / "Program/Common/cellpoints.dat"
+    before = shared.read_bytes()
+    r = run("compensate", r1 / "Program/Wing/wing_drill.src", "--model", fitted_model, "--config",
+            r1 / "System/$config.dat", "--in-place", "--allow-skip")
+    assert r.exit_code == 0, r.output
+    assert Path(str(shared) + ".bak").read_bytes() == before and shared.read_bytes() != before
+    assert (r1 / "Program/Wing/wing_drill.src.bak").exists() and (r1 / "Program/Wing/wing_drill.dat.bak").exists()
+    assert not (r1 / "Program/Common/tool_change.dat.bak").exists()      # not rewritten, not backed up
+    again = run("compensate", r1 / "Program/Wing/wing_drill.src", "--model", fitted_model, "--config",
+                r1 / "System/$config.dat", "--in-place", "--allow-skip")
+    assert again.exit_code == 2 and ".bak exists" in again.output
+
+
+def test_shared_list_given_with_dat_twice(fitted_model, tmp_path):
+    folder = tmp_path / "p"
+    folder.mkdir()
+    (folder / "st1.src").write_bytes(b"DEF st1( )\r\nFDAT_ACT=FST1\r\nBAS(#PTP_PARAMS,100)\r\nPTP XST1\r\n"
+                                     b"PTP XOWN\r\nEND\r\n")
+    (folder / "st1.dat").write_bytes(b"DEFDAT st1\r\nDECL E6POS XOWN={X 62.5,Y 118.4,Z 90.0,A 0.0,B 0.0,C 0.0,S 6,"
+                                     b"T 50}\r\nENDDAT\r\n")
+    shared = tmp_path / "lists" / "xPoints.dat"
+    shared.parent.mkdir()
+    shared.write_bytes(b"DEFDAT  XPOINTS PUBLIC\r\n"
+                       b"DECL GLOBAL E6POS XST1={X 62.5,Y 118.4,Z 95.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
+                       b"DECL GLOBAL FDAT FST1={TOOL_NO 1,BASE_NO 2,IPO_FRAME #BASE}\r\nENDDAT\r\n")
+    out = tmp_path / "out"
+    r = run("compensate", folder / "st1.src", "--dat", folder / "st1.dat", "--dat", shared, "--model", fitted_model,
+            "--config", R1 / "System/$config.dat", "-o", out)
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in out.iterdir()) == ["st1.dat", "st1.src", "xPoints.dat"]
+    assert load_program(out / "st1.src", dat=[out / "st1.dat", out / "xPoints.dat"],
+                        config=R1 / "System/$config.dat").targets[0].values["Z"] != 95.0
+
+
+def test_undefined_tool_is_reported_under_allow_skip(fitted_model, tmp_path):
+    folder = tmp_path / "p"
+    folder.mkdir()
+    (folder / "t4.src").write_bytes(b"DEF t4( )\r\nFDAT_ACT=FP1\r\nBAS(#PTP_PARAMS,100)\r\nPTP XP1\r\n"
+                                    b"FDAT_ACT=FP2\r\nBAS(#PTP_PARAMS,100)\r\nPTP XP2\r\nEND\r\n")
+    (folder / "t4.dat").write_bytes(
+        b"DEFDAT t4\r\nDECL E6POS XP1={X 62.5,Y 118.4,Z 95.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
+        b"DECL FDAT FP1={TOOL_NO 4,BASE_NO 2,IPO_FRAME #BASE}\r\n"
+        b"DECL E6POS XP2={X 62.5,Y 118.4,Z 32.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
+        b"DECL FDAT FP2={TOOL_NO 1,BASE_NO 2,IPO_FRAME #BASE}\r\nENDDAT\r\n")
+    args = ["compensate", folder / "t4.src", "--model", fitted_model, "--config", R1 / "System/$config.dat",
+            "-o", tmp_path / "out", "--report", tmp_path / "r.json"]
+    stop = run(*args)
+    assert stop.exit_code == 2 and "TOOL_DATA[4] not defined" in stop.output and "--allow-skip" in stop.output
+    r = run(*args, "--allow-skip")
+    assert r.exit_code == 0, r.output
+    rep = {row["name"]: row for row in json.loads((tmp_path / "r.json").read_text())}
+    assert not rep["XP1"]["compensated"] and any("TOOL_DATA[4] not defined" in w for w in rep["XP1"]["warnings"])
+    assert rep["XP2"]["compensated"]
+
+
+def test_ptp_whose_compensation_crosses_a1_zero_gets_its_turn_bit_rewritten(kr500, fitted_model, tmp_path):
+    """The Turn rule holds for A1 as for A4/A6 (README: *The Turn rule*)."""
+    from kinematics import fk, matrix_to_frame
+    from kinematics.ik import status_turn
+    from postproc.compensation import compensate_cartesian
+    from postproc.errormodel import ErrorModel
+    from postproc.krl.writer import config_dat, point_program
+
+    model = ErrorModel.load(fitted_model)
+    axes = np.radians([[0.0, -60.0, 115.0, 4.0, -60.0, 20.0]])
+    pose = fk(kr500, axes, tool=TOOL)
+    s, _ = status_turn(kr500, axes)
+    res = compensate_cartesian(kr500, model, pose, tool=TOOL, status=s)
+    d1 = np.degrees(res.axes_rad[0, 0] - axes[0, 0])
+    assert abs(d1) > 1e-4
+    axes[0, 0] = -np.sign(d1) * np.radians(min(abs(d1) / 2, 0.01))      # taught just on the other side of 0
+    pose = fk(kr500, axes, tool=TOOL)
+    s, t = status_turn(kr500, axes)
+    folder = tmp_path / "p"
+    folder.mkdir()
+    src, dat = point_program("flip", matrix_to_frame(np.linalg.inv(BASE) @ pose), s, t, ["PTP"])
+    (folder / "flip.src").write_bytes(src)
+    (folder / "flip.dat").write_bytes(dat)
+    (folder / "$config.dat").write_bytes(config_dat({1: TOOL}, {1: BASE}))
+    r = run("compensate", folder / "flip.src", "--model", fitted_model, "--config", folder / "$config.dat", "-o",
+            tmp_path / "out", "--report", tmp_path / "r.json")
+    assert r.exit_code == 0, r.output
+    row = {x["name"]: x for x in json.loads((tmp_path / "r.json").read_text())}["XP1"]
+    assert row["compensated"] and any("T rewritten" in w and "A1" in w for w in row["warnings"])
+    new = load_program(tmp_path / "out" / "flip.src", config=folder / "$config.dat").targets
+    xp1 = next(x for x in new if x.name == "XP1")
+    assert xp1.turn == t[0] ^ 1 and xp1.status == s[0]
