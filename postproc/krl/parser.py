@@ -357,97 +357,105 @@ class _Parser:
         self.err(li, col0, "expected a declaration in the data list")
 
     def body_statement(self, li, code, kw, col0, pos, is_global):
-        stack = self.stack
-        top = stack[-1]
-        if kw in MOTIONS:
-            st = Stmt("motion", kw, li, col0, code)
-        elif kw in _OPEN:
-            if top[2] is None:
-                self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
-            if kw == "IF" and not _THEN.match(code, pos):
-                self.err(li, len(code.rstrip()), "expected THEN at the end of the IF condition")
-            st = Stmt("block", kw, li, col0, code)
-            b = Block(kw, st)
-            body = None
-            if kw != "SWITCH":
-                body = []
-                b.branches.append((st, body))
-            st.extra = b
-            top[2].append(b)
-            stack.append([_OPEN[kw], b, body])
-            return st
-        elif kw in ("ELSE", "CASE", "DEFAULT"):
-            want = "IF" if kw == "ELSE" else "SWITCH"
-            b = top[1]
-            if not isinstance(b, Block) or b.kind != want:
-                self.err(li, col0, f"expected {top[0]} before {kw}" if top[0] else f"expected {kw} inside {want}")
-            if kw == "ELSE" and len(b.branches) > 1:
-                self.err(li, col0, "expected ENDIF (second ELSE)")
-            st = Stmt("branch", kw, li, col0, code, b)
-            body = []
-            b.branches.append((st, body))
-            top[2] = body
-            return st
-        elif kw in _CLOSE or kw in ("END", "ENDFCT"):
-            if top[0] != kw:
-                opener = top[1].head if top[1] is not None else None
-                what = f"{top[1].kind if isinstance(top[1], Block) else top[1].kind} at line {opener.li + 1}"
-                self.err(li, col0, f"expected {top[0]} to close {what}, found {kw}")
-            if kw in ("END", "ENDFCT") and code[pos:].strip():
-                self.err(li, pos, f"expected end of line after {kw}")
-            st = Stmt("end" if kw in ("END", "ENDFCT") else "endblock", kw, li, col0, code, top[1])
-            top[1].end = st
-            stack.pop()
-            if not stack:
-                self.mode = "between"
-            return st
-        elif kw in ("DEF", "DEFFCT", "DEFDAT"):
-            self.err(li, col0, f"expected {top[0]} before {kw}")
-        elif kw == "DECL":
-            m = _DECL.match(code, pos)
-            if not m:
-                self.err(li, pos, "expected a type and a name after DECL")
-            st = self.decl(li, code, col0, m, m.group(3), m.group(4), m.group(5), bool(m.group(6)),
-                           is_global, "src")
-        elif kw == "INTERRUPT":
-            st = Stmt("interrupt", kw, li, col0, code)
-        elif kw == "TRIGGER":
-            st = Stmt("trigger", kw, li, col0, code)
-        elif kw in _OTHER:
-            if kw in ("STRUC", "ENUM"):
-                m = _WORD.match(code, pos)
-                if m:
-                    self.doc.types.add(m.group(1).upper())
-            st = Stmt("other", kw, li, col0, code)
-        else:
-            m = _LVALUE.match(code, col0)
-            if m:
-                ve = len(code.rstrip())
-                if ve <= m.end():
-                    self.err(li, m.end(), "expected a value after '='")
-                st = Stmt("assign", m.group(1).upper(), li, col0, code,
-                          (m.group(1), m.group(2), m.group(3), ValueRef(li, m.end(), ve)))
-            elif _CALL.match(code, col0):
-                st = Stmt("call", kw, li, col0, code)
-            elif _LABEL.match(code, col0):
-                st = Stmt("label", kw, li, col0, code)
-            elif kw in BUILTIN_TYPES or kw in self.doc.types:
-                m = _DECL_NOKW.match(code, pos - len(kw))
-                if not m:
-                    self.err(li, pos, f"expected a name after type {kw}")
-                st = self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)),
-                               is_global, "src")
-            else:
-                rest = code[pos:].strip()
-                if rest:
-                    self.err(li, col0, f"expected a statement, found unknown keyword '{code[col0:pos].strip()}'")
-                self.err(li, col0, f"expected a statement, found '{code[col0:pos].strip()}' "
-                                   "(a call needs parentheses)")
-        body = top[2]
+        if kw in _OPEN:
+            return self.open_block(li, code, kw, col0, pos)
+        if kw in ("ELSE", "CASE", "DEFAULT"):
+            return self.branch(li, code, kw, col0)
+        if kw in _CLOSE or kw in ("END", "ENDFCT"):
+            return self.close_block(li, code, kw, col0, pos)
+        if kw in ("DEF", "DEFFCT", "DEFDAT"):
+            self.err(li, col0, f"expected {self.stack[-1][0]} before {kw}")
+        st = self.simple_statement(li, code, kw, col0, pos, is_global)
+        body = self.stack[-1][2]
         if body is None:
             self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
         body.append(st)
         return st
+
+    def open_block(self, li, code, kw, col0, pos):
+        top = self.stack[-1]
+        if top[2] is None:
+            self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
+        if kw == "IF" and not _THEN.match(code, pos):
+            self.err(li, len(code.rstrip()), "expected THEN at the end of the IF condition")
+        st = Stmt("block", kw, li, col0, code)
+        b = Block(kw, st)
+        body = None
+        if kw != "SWITCH":
+            body = []
+            b.branches.append((st, body))
+        st.extra = b
+        top[2].append(b)
+        self.stack.append([_OPEN[kw], b, body])
+        return st
+
+    def branch(self, li, code, kw, col0):
+        top = self.stack[-1]
+        want = "IF" if kw == "ELSE" else "SWITCH"
+        b = top[1]
+        if not isinstance(b, Block) or b.kind != want:
+            self.err(li, col0, f"expected {top[0]} before {kw}" if top[0] else f"expected {kw} inside {want}")
+        if kw == "ELSE" and len(b.branches) > 1:
+            self.err(li, col0, "expected ENDIF (second ELSE)")
+        st = Stmt("branch", kw, li, col0, code, b)
+        body = []
+        b.branches.append((st, body))
+        top[2] = body
+        return st
+
+    def close_block(self, li, code, kw, col0, pos):
+        stack = self.stack
+        top = stack[-1]
+        if top[0] != kw:
+            opener = top[1].head if top[1] is not None else None
+            what = f"{top[1].kind if isinstance(top[1], Block) else top[1].kind} at line {opener.li + 1}"
+            self.err(li, col0, f"expected {top[0]} to close {what}, found {kw}")
+        if kw in ("END", "ENDFCT") and code[pos:].strip():
+            self.err(li, pos, f"expected end of line after {kw}")
+        st = Stmt("end" if kw in ("END", "ENDFCT") else "endblock", kw, li, col0, code, top[1])
+        top[1].end = st
+        stack.pop()
+        if not stack:
+            self.mode = "between"
+        return st
+
+    def simple_statement(self, li, code, kw, col0, pos, is_global):
+        """A statement that opens no block: motion, declaration, assignment, call, label ..."""
+        if kw in MOTIONS:
+            return Stmt("motion", kw, li, col0, code)
+        if kw == "DECL":
+            m = _DECL.match(code, pos)
+            if not m:
+                self.err(li, pos, "expected a type and a name after DECL")
+            return self.decl(li, code, col0, m, m.group(3), m.group(4), m.group(5), bool(m.group(6)), is_global, "src")
+        if kw in ("INTERRUPT", "TRIGGER"):
+            return Stmt(kw.lower(), kw, li, col0, code)
+        if kw in _OTHER:
+            if kw in ("STRUC", "ENUM"):
+                m = _WORD.match(code, pos)
+                if m:
+                    self.doc.types.add(m.group(1).upper())
+            return Stmt("other", kw, li, col0, code)
+        m = _LVALUE.match(code, col0)
+        if m:
+            ve = len(code.rstrip())
+            if ve <= m.end():
+                self.err(li, m.end(), "expected a value after '='")
+            return Stmt("assign", m.group(1).upper(), li, col0, code,
+                        (m.group(1), m.group(2), m.group(3), ValueRef(li, m.end(), ve)))
+        if _CALL.match(code, col0):
+            return Stmt("call", kw, li, col0, code)
+        if _LABEL.match(code, col0):
+            return Stmt("label", kw, li, col0, code)
+        if kw in BUILTIN_TYPES or kw in self.doc.types:
+            m = _DECL_NOKW.match(code, pos - len(kw))
+            if not m:
+                self.err(li, pos, f"expected a name after type {kw}")
+            return self.decl(li, code, col0, m, m.group(1), m.group(2), m.group(3), bool(m.group(4)), is_global, "src")
+        word = code[col0:pos].strip()
+        if code[pos:].strip():
+            self.err(li, col0, f"expected a statement, found unknown keyword '{word}'")
+        self.err(li, col0, f"expected a statement, found '{word}' (a call needs parentheses)")
 
     def finish(self):
         doc = self.doc
