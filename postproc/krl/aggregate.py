@@ -9,6 +9,7 @@ identifiers (``TRUE``) or nested aggregates (kept as text).
 from __future__ import annotations
 
 import re
+from sys import intern as _intern
 from typing import NamedTuple
 
 from .errors import KrlSyntaxError
@@ -328,7 +329,9 @@ def parse_aggregate(line: str, start: int, file: str = "<krl>", lineno: int = 1)
         toks = seg.replace(",", " ").split()      # name, value, name, value ... (as matched)
         if seg.upper() != seg:
             toks[::2] = [n.upper() for n in toks[::2]]
-        texts = dict(zip(toks[::2], toks[1::2]))
+        # field names (and values such as '0.0') repeat in every point of a program: one string
+        # each instead of one per aggregate (a program's aggregates are most of its memory)
+        texts = dict(zip(map(_intern, toks[::2]), [_intern(v) if len(v) < 6 else v for v in toks[1::2]]))
         if 2 * len(texts) == len(toks):
             return Aggregate(prefix, texts, start, m.end(), line, None, (file, lineno), True)
     m = _FLAT_OK.match(line, start)

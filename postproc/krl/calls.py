@@ -334,21 +334,21 @@ class CallsStage:
                         self._add_unit(hit[0])
 
     # ------------------------------------------------------------------ calls
-    def call(self, st: Stmt, state: State, record: bool) -> State:
+    def call(self, st: Stmt, state: State) -> State:
         """A call statement: BAS, or the routines it calls (arguments first)."""
         m = _BAS.match(st.code)
         if m:
             return self.bas(st, m, state)
-        return self.expr_calls(st, state, record)
+        return self.expr_calls(st, state)
 
-    def expr_calls(self, st: Stmt, state: State, record: bool = False) -> State:
+    def expr_calls(self, st: Stmt, state: State) -> State:
         """The effect of every routine a statement calls, in the order they are called."""
         calls = self._calls(st)
         for call in reversed(calls) if len(calls) > 1 else calls:   # inner calls (arguments) run first
-            state = self._call(st, call, state, record)
+            state = self._call(st, call, state)
         return state
 
-    def _call(self, st: Stmt, call: Call, state: State, record: bool) -> State:
+    def _call(self, st: Stmt, call: Call, state: State) -> State:
         up = call.name.upper()
         hit = self._find(up)
         where = f"CALL {call.name} at {self.src.name}:{st.line}"
@@ -358,7 +358,9 @@ class CallsStage:
             r = f"{where} may change $TOOL/$BASE: {hit}"
             return state._replace(tool=unknown_frame(r), base=unknown_frame(r))
         unit, r = hit
-        if record and unit is self.main and self.unit is self.main:
+        if unit is self.main:
+            # every call of a routine of the program, from wherever it is made (a routine
+            # followed, a library routine): its targets are resolved from all of them
             self.call_states.setdefault(up, []).append(state)
         if any(a == (id(unit), up) for a in self.active):
             reason = f"recursive {where}"
@@ -431,7 +433,7 @@ class CallsStage:
         return out
 
     # ------------------------------------------------------- interrupts, triggers
-    def handler(self, st: Stmt, state: State, record: bool) -> State:
+    def handler(self, st: Stmt, state: State) -> State:
         """``INTERRUPT DECL ... DO X()`` / ``TRIGGER ... DO X()``: X may run at any time."""
         m = _DO_CALL.search(st.code)
         if not m or not is_routine_name(m.group(1).upper()):
@@ -443,8 +445,8 @@ class CallsStage:
         if hit is None or isinstance(hit, str):
             return self._not_found(where, state)
         unit, r = hit
-        if record and unit is self.main and self.unit is self.main:
-            reason = f"{m.group(1)} runs as {what} routine (line {st.line})"
+        if unit is self.main:
+            reason = f"{m.group(1)} runs as {what} routine ({self.at(st)})"
             self.call_states.setdefault(up, []).append(
                 State(unknown_frame(reason), unknown_frame(reason), Fdat.unknown(reason), (None, reason)))
         changes = self._handler_changes(unit, r)
@@ -458,7 +460,8 @@ class CallsStage:
         if key in self.handler_effects:
             return self.handler_effects[key]
         self.handler_effects[key] = None         # a handler that declares itself again
-        probe = State(unknown_frame("probe"), unknown_frame("probe"), Fdat.unknown("probe"), ("#BASE", None))
+        why = f"{r.name} may run as an interrupt or trigger routine"
+        probe = State(unknown_frame(why), unknown_frame(why), Fdat.unknown(why), ("#BASE", None))
         saved = (self._context(), self.prev)
         self.unit, self.params, self.loopvars, self.routine_name = unit, {}, {}, r.name.upper()
         self.active.append((id(unit), r.name.upper()))

@@ -46,6 +46,9 @@ STATE_VARS = frozenset({"$TOOL", "$BASE", "FDAT_ACT", "$IPO_MODE"}) | CORRECTION
 _BAS_QUIET = frozenset("PTP_DAT CP_DAT VEL_PTP VEL_CP ACC_PTP ACC_CP ACC_GLUE OUT_SYNC OUT_ASYNC GROUP".split())
 
 
+_FIELD_NAMES = {"tool_no": "TOOL_NO", "base_no": "BASE_NO", "ipo": "IPO_FRAME"}
+
+
 class Unk(NamedTuple):
     """A field whose value is not known statically, and why."""
 
@@ -108,8 +111,10 @@ def merge(states: list[State], what: str) -> State:
     base = _pick_frame([s.base for s in states], f"base differs between {what}")
     if all(s.fdat[:4] == first.fdat[:4] for s in states):
         fdat = next((s.fdat for s in states if s.fdat.caveat), first.fdat)
-    else:
-        fdat = Fdat.unknown(f"FDAT_ACT differs between {what}")
+    else:       # field by field: FP1 and FP2 may share their BASE_NO
+        fdat = Fdat(None, *(getattr(first.fdat, f) if all(getattr(s.fdat, f) == getattr(first.fdat, f) for s in states)
+                            else Unk(f"FDAT_ACT.{_FIELD_NAMES[f]} differs between {what}") for f in _FIELD_NAMES),
+                    next((s.fdat.caveat for s in states if s.fdat.caveat), None))
     ipo = first.ipo if all(s.ipo == first.ipo for s in states) else (None, f"$IPO_MODE differs between {what}")
     corr = next((s.corr for s in states if s.corr), None)
     hazard = next((s.hazard for s in states if s.hazard), None)

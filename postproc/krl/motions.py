@@ -24,6 +24,7 @@ compensable when it is not.
 from __future__ import annotations
 
 import re
+from sys import intern as _intern
 
 from .aggregate import _NUMSTART, AXIS_FIELDS, POS_FIELDS, parse_aggregate
 from .declarations import Lit
@@ -82,7 +83,7 @@ class MotionsStage:
             if ma is None:
                 ma = _APPROX.search(body, pos)
             if ma:
-                approx = ma.group().strip()
+                approx = _intern(ma.group().strip())      # a handful of spellings per program
                 body = body[:ma.start()]
         tail = body[pos:]
         if "," in tail or '"' in tail:
@@ -168,6 +169,8 @@ class MotionsStage:
         if ent is None:
             return self._computed(st, disp, off, role, state, approx, prev, f"{disp} not declared in {self._lists()}")
         ref = ent.value if key_idx is None else ent.elements.get(key_idx)
+        if key_idx is None and disp == ent.name:
+            disp = ent.name         # the declaration's string, not a copy per motion
         if ref is None:
             return self._computed(st, disp, off, role, state, approx, prev, f"{disp} has no literal value in {doc.name}")
         lit = self._literal(doc, ref, disp, f"{doc.name}:{disp}", ent.type, where)

@@ -101,14 +101,14 @@ class _Resolver(DeclarationsStage, FramesStage, MotionsStage, CallsStage):
                     state = self.expr_calls(st, state)
                 state = self.motion(st, state, record)
             elif k == "call":
-                state = self.call(st, state, record)
+                state = self.call(st, state)
             elif k == "assign":
                 if "(" in st.code:
                     state = self.expr_calls(st, state)
                 if st.kw in STATE_VARS:
                     state = self.assign_state(st, state)
             elif k in ("interrupt", "trigger"):
-                state = self.handler(st, state, record)
+                state = self.handler(st, state)
             elif k == "other" and "(" in st.code:
                 state = self.expr_calls(st, state)
         return state

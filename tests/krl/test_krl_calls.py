@@ -357,7 +357,10 @@ def _interpret(gen, bodies):
         fdat = TOP if a[1] is TOP or b[1] is TOP else a[1] | b[1]
         return (tools, fdat, a[2] or b[2], a[3] or b[3])
 
+    executed = set()
+
     def run(r, stmts, s, param):
+        executed.add(r)
         for x in stmts:
             k = x[0]
             tools, fdat, tflag, fflag = s
@@ -389,6 +392,10 @@ def _interpret(gen, bodies):
 
     start = (frozenset([1]), frozenset([1]), False, False)
     run(0, bodies[0], start, None)
+    # a routine of the file the program never calls: its targets from an unknown entry state
+    for r in range(1, len(bodies)):
+        if gen.where[r] == 0 and r not in executed:
+            run(r, bodies[r], (TOP, TOP, False, False), None)
     return seen
 
 
@@ -412,16 +419,19 @@ def _programs(draw):
 def test_a_frame_changed_in_a_called_routine_is_never_used_stale(program, strict):
     gen, bodies, main, lib = program
     points = "\n".join(f"DECL E6POS XP{i}={{X {i},Y 2,Z 3,A 0,B 90,C 0,S 6,T 50}}" for i in range(1, gen.points + 1))
-    fdats = "\n".join(f"DECL FDAT FP{k}={{TOOL_NO {k},BASE_NO 1,IPO_FRAME #BASE}}" for k in (1, 2, 3))
+    # the FDATs both files use are GLOBAL in a shared list (a routine sees no other module's data)
+    fdats = "\n".join(f"DECL GLOBAL FDAT FP{k}={{TOOL_NO {k},BASE_NO 1,IPO_FRAME #BASE}}" for k in (1, 2, 3))
     src = krl.parse(main.encode(), "p.src")
-    dat = krl.parse(f"DEFDAT p\n{points}\n{fdats}\nENDDAT\n".encode(), "p.dat")
+    dat = krl.parse(f"DEFDAT p\n{points}\nENDDAT\n".encode(), "p.dat")
+    shared = krl.parse(f"DEFDAT fdats PUBLIC\n{fdats}\nENDDAT\n".encode(), "fdats.dat")
     library = Library(sources=[(krl.parse(lib.encode(), "lib.src"), None)])
-    targets = [t for t in krl.resolve_targets(src, dat, _cell_cfg(), library=library, strict_frames=strict)
+    targets = [t for t in krl.resolve_targets(src, dat, _cell_cfg(), dats=[shared], library=library,
+                                              strict_frames=strict)
                if t.motion is not None]
     truth = _interpret(gen, bodies)
     for t in targets:
         k = int(t.name[2:])
-        if k not in truth:           # a routine the program never calls
+        if k not in truth:           # never reached (a routine whose motions come after a call of itself)
             assert not t.compensable
             continue
         tools, _, flag, _ = truth[k]
