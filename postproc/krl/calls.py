@@ -319,7 +319,7 @@ class CallsStage:
             i += 1
             known = {id(u) for u in self.units}
             for st in unit.src.statements:
-                if "(" not in st.code:
+                if "(" not in st.code or st.kw == "BAS":
                     continue
                 names = [c.name.upper() for c in calls_in(st.code)]
                 m = _DO_CALL.search(st.code) if st.kind in ("interrupt", "trigger") else None
@@ -488,12 +488,14 @@ class CallsStage:
         """The program's routines after the main one, callers before the routines they call (so
         that a routine is resolved once all its call sites in the file are known)."""
         routines = self.main.routines
+        if len(self.main.src.routines) < 3:
+            return self.main.src.routines[1:]
         order, seen = [], set()
 
         def visit(r):
             seen.add(id(r))
             for st in _statements(r.body):
-                if "(" in st.code:
+                if "(" in st.code and st.kw != "BAS":
                     for c in self._calls(st):
                         callee = routines.get(c.name.upper())
                         if callee is not None and id(callee) not in seen:

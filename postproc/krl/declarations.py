@@ -162,7 +162,7 @@ class DeclarationsStage:
                     mods[st.kw] = [(st, depth, routine, unit)]
                 else:
                     entry.append((st, depth, routine, unit))
-            if "(" in st.code and kind in _CALLING_KINDS:
+            if "(" in st.code and kind in _CALLING_KINDS and st.kw != "BAS":
                 self._scan_calls(unit, st, depth, routine)
 
     def _mods_of(self, name: str, unit: Unit | None = None) -> list:

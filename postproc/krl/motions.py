@@ -203,8 +203,16 @@ class MotionsStage:
     def use(self, lit: Lit, st, role, state: State, approx, prev, why) -> int:
         agg = lit.agg
         kind = lit.kind
-        reason = why or self._literal_reason(lit) or self._frame_reason(kind, state)
         fields = agg.texts
+        reason = why
+        if reason is None:
+            cart = kind in CARTESIAN_TYPES
+            # the usual case in one test: every field a number, both frames known
+            if not (agg.all_decimal and kind is not None and fields.keys() >= (_POS_SET if cart else _AXIS_SET)):
+                reason = self._literal_reason(lit)
+            if reason is None and (state.hazard or state.ipo[0] != "#BASE" or state.tool.reason is not None
+                                   or state.tool.matrix is None or (cart and not state.base.known)):
+                reason = self._frame_reason(kind, state)
         if agg.all_decimal:
             s, t = fields.get("S"), fields.get("T")
             s = None if s is None else int(float(s))
