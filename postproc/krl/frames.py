@@ -411,14 +411,15 @@ class FramesStage:
         return unknown_frame(f"{name} is not a literal frame in the data lists")
 
     # -------------------------------------------------------------- WITH clauses
-    def with_clause(self, st: Stmt, state: State, kwlen: int) -> State:
-        """The frames a spline motion or SPLINE block runs with (its ``WITH`` clause)."""
+    def with_clause(self, st: Stmt, state: State, kwlen: int, end: int | None = None) -> State:
+        """The frames a spline motion or SPLINE block runs with (its ``WITH`` clause, which ends
+        at ``end``: before the approximation clause of a spline inline form)."""
         code = st.code
         m = _WITH.search(code, st.col0 + kwlen)
         if not m:
             return state
         start = m.end()
-        for off, part in split_top(code[start:], ",", start):
+        for off, part in split_top(code[start:end], ",", start):
             if "=" not in part:
                 continue
             lhs, _, rhs = part.partition("=")

@@ -64,19 +64,23 @@ class MotionsStage:
         self.n_motions += 1
         inner = state
         end = len(code.rstrip())
+        approx = None
         if kw in SPLINE_MOTIONS:
             mw = _WITH.search(code, pos)
             if mw:
-                inner = self.with_clause(st, state, len(kw))
+                # the approximation clause of a spline inline form follows its WITH clause
+                ma = _APPROX.search(code, mw.end())
+                if ma:
+                    approx = _intern(ma.group().strip())
+                inner = self.with_clause(st, state, len(kw), ma.start() if ma else None)
                 end = mw.start()
         if record:
-            self._record_motion(st, code[:end], pos, inner)
+            self._record_motion(st, code[:end], pos, inner, approx)
         return self.after_with(state, inner, st) if inner is not state else state
 
-    def _record_motion(self, st: Stmt, body: str, pos: int, state: State) -> None:
+    def _record_motion(self, st: Stmt, body: str, pos: int, state: State, approx: str | None) -> None:
         kw = st.kw
-        approx = None
-        if "_" in body[pos:] or "#" in body:
+        if approx is None and ("_" in body[pos:] or "#" in body):
             close = body.rfind("}")
             # after a literal aggregate the clause can only follow its brace (no scan needed)
             ma = _APPROX.match(body, close + 1) if close >= pos else None
