@@ -411,16 +411,8 @@ class CallsStage:
         key = (id(r), state.full_key(), tuple((k, v if type(v) is int else v.key()) for k, v in bindings.items()))
         hit = self.effects.get(key)
         if hit is None:
-            saved = (self._context(), self.prev)
-            self.active.append((id(unit), r.name.upper()))
-            self.unit, self.params, self.loopvars, self.routine_name = unit, bindings, {}, r.name.upper()
             n0 = self.n_motions
-            try:
-                out = self.run(r.body, state, False)
-            finally:
-                self.active.pop()
-                self._restore(saved[0])
-                self.prev = saved[1]
+            out = self._walk_routine(unit, r, bindings, state)
             # what the routine changed (a later call from an equal state reuses it)
             hit = self.effects[key] = (out, self.n_motions != n0, out.tool is state.tool, out.base is state.base,
                                        out.fdat is state.fdat)
@@ -431,6 +423,19 @@ class CallsStage:
             out = out._replace(tool=state.tool if same_tool else out.tool, base=state.base if same_base else out.base,
                                fdat=state.fdat if same_fdat else out.fdat)
         return out
+
+    def _walk_routine(self, unit: Unit, r: Routine, params: dict, state: State) -> State:
+        """Run a routine's body from ``state`` in its own module (nothing recorded); the
+        caller's context (module, parameters, FOR variables, start point) is kept."""
+        saved = (self._context(), self.prev)
+        self.active.append((id(unit), r.name.upper()))
+        self.unit, self.params, self.loopvars, self.routine_name = unit, params, {}, r.name.upper()
+        try:
+            return self.run(r.body, state, False)
+        finally:
+            self.active.pop()
+            self._restore(saved[0])
+            self.prev = saved[1]
 
     # ------------------------------------------------------- interrupts, triggers
     def handler(self, st: Stmt, state: State) -> State:
@@ -462,15 +467,7 @@ class CallsStage:
         self.handler_effects[key] = None         # a handler that declares itself again
         why = f"{r.name} may run as an interrupt or trigger routine"
         probe = State(unknown_frame(why), unknown_frame(why), Fdat.unknown(why), ("#BASE", None))
-        saved = (self._context(), self.prev)
-        self.unit, self.params, self.loopvars, self.routine_name = unit, {}, {}, r.name.upper()
-        self.active.append((id(unit), r.name.upper()))
-        try:
-            out = self.run(r.body, probe, False)
-        finally:
-            self.active.pop()
-            self._restore(saved[0])
-            self.prev = saved[1]
+        out = self._walk_routine(unit, r, {}, probe)
         got = [n for n, a, b in (("$TOOL", out.tool, probe.tool), ("$BASE", out.base, probe.base)) if a is not b]
         self.handler_effects[key] = "/".join(got) or None
         return self.handler_effects[key]

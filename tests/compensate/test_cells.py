@@ -1,5 +1,5 @@
 """Compensating programs of real cell layouts: shared data lists, called routines, broken folds,
-undefined frames, and the Turn rule on A1."""
+undefined frames."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import numpy as np
 from postproc import krl
 from postproc.krl import load_program
 
-from tests.compensate.conftest import BASE, TOOL, run
+from tests.compensate.conftest import run
+from tests.krl.test_krl_calls import SHARED_LIST
 
 CELL = Path(__file__).resolve().parents[1] / "krl" / "cells" / "kss8"
 R1 = CELL / "KRC" / "R1"
@@ -97,9 +98,7 @@ def test_shared_list_given_with_dat_twice(fitted_model, tmp_path):
                                      b"T 50}\r\nENDDAT\r\n")
     shared = tmp_path / "lists" / "xPoints.dat"
     shared.parent.mkdir()
-    shared.write_bytes(b"DEFDAT  XPOINTS PUBLIC\r\n"
-                       b"DECL GLOBAL E6POS XST1={X 62.5,Y 118.4,Z 95.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
-                       b"DECL GLOBAL FDAT FST1={TOOL_NO 1,BASE_NO 2,IPO_FRAME #BASE}\r\nENDDAT\r\n")
+    shared.write_bytes(SHARED_LIST)
     out = tmp_path / "out"
     r = run("compensate", folder / "st1.src", "--dat", folder / "st1.dat", "--dat", shared, "--model", fitted_model,
             "--config", R1 / "System/$config.dat", "-o", out)
@@ -128,37 +127,3 @@ def test_undefined_tool_is_reported_under_allow_skip(fitted_model, tmp_path):
     rep = {row["name"]: row for row in json.loads((tmp_path / "r.json").read_text())}
     assert not rep["XP1"]["compensated"] and any("TOOL_DATA[4] not defined" in w for w in rep["XP1"]["warnings"])
     assert rep["XP2"]["compensated"]
-
-
-def test_ptp_whose_compensation_crosses_a1_zero_gets_its_turn_bit_rewritten(kr500, fitted_model, tmp_path):
-    """The Turn rule holds for A1 as for A4/A6 (README: *The Turn rule*)."""
-    from kinematics import fk, matrix_to_frame
-    from kinematics.ik import status_turn
-    from postproc.compensation import compensate_cartesian
-    from postproc.errormodel import ErrorModel
-    from postproc.krl.writer import config_dat, point_program
-
-    model = ErrorModel.load(fitted_model)
-    axes = np.radians([[0.0, -60.0, 115.0, 4.0, -60.0, 20.0]])
-    pose = fk(kr500, axes, tool=TOOL)
-    s, _ = status_turn(kr500, axes)
-    res = compensate_cartesian(kr500, model, pose, tool=TOOL, status=s)
-    d1 = np.degrees(res.axes_rad[0, 0] - axes[0, 0])
-    assert abs(d1) > 1e-4
-    axes[0, 0] = -np.sign(d1) * np.radians(min(abs(d1) / 2, 0.01))      # taught just on the other side of 0
-    pose = fk(kr500, axes, tool=TOOL)
-    s, t = status_turn(kr500, axes)
-    folder = tmp_path / "p"
-    folder.mkdir()
-    src, dat = point_program("flip", matrix_to_frame(np.linalg.inv(BASE) @ pose), s, t, ["PTP"])
-    (folder / "flip.src").write_bytes(src)
-    (folder / "flip.dat").write_bytes(dat)
-    (folder / "$config.dat").write_bytes(config_dat({1: TOOL}, {1: BASE}))
-    r = run("compensate", folder / "flip.src", "--model", fitted_model, "--config", folder / "$config.dat", "-o",
-            tmp_path / "out", "--report", tmp_path / "r.json")
-    assert r.exit_code == 0, r.output
-    row = {x["name"]: x for x in json.loads((tmp_path / "r.json").read_text())}["XP1"]
-    assert row["compensated"] and any("T rewritten" in w and "A1" in w for w in row["warnings"])
-    new = load_program(tmp_path / "out" / "flip.src", config=folder / "$config.dat").targets
-    xp1 = next(x for x in new if x.name == "XP1")
-    assert xp1.turn == t[0] ^ 1 and xp1.status == s[0]

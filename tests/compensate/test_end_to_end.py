@@ -76,8 +76,10 @@ def test_only_target_numbers_change(geometric_cell, fitted, tmp_path):
     assert changed == 61
 
 
-def test_ptp_whose_compensation_crosses_a6_zero_gets_its_turn_bit_rewritten(kr500, fitted, tmp_path):
-    """A6 taught a hair from 0: the compensated command sits on the other side of 0."""
+@pytest.mark.parametrize("axis", [0, 5], ids=["A1", "A6"])
+def test_ptp_whose_compensation_crosses_zero_gets_its_turn_bit_rewritten(kr500, fitted, tmp_path, axis):
+    """A1 or A6 taught a hair from 0: the compensated command sits on the other side of 0
+    (README, *The Turn rule*: A1, A4 and A6 alike)."""
     from kinematics import fk, frame_to_matrix, matrix_to_frame
     from kinematics.ik import status_turn
     from postproc.compensation import compensate_cartesian
@@ -85,14 +87,15 @@ def test_ptp_whose_compensation_crosses_a6_zero_gets_its_turn_bit_rewritten(kr50
     from postproc.krl.writer import config_dat, point_program
 
     model = ErrorModel.load(fitted)
-    axes = np.radians([[3.0, -60.0, 115.0, 4.0, -60.0, 0.0]])
-    # which way does compensation move A6 here?
+    axes = np.radians([[3.0, -60.0, 115.0, 4.0, -60.0, 20.0]])
+    axes[0, axis] = 0.0
+    # which way does compensation move the axis here?
     pose = fk(kr500, axes, tool=TOOL)
     s, t = status_turn(kr500, axes)
     res = compensate_cartesian(kr500, model, pose, tool=TOOL, status=s)
-    d6 = np.degrees(res.axes_rad[0, 5] - axes[0, 5])
-    assert abs(d6) > 1e-3
-    axes[0, 5] = -np.sign(d6) * np.radians(min(abs(d6) / 2, 0.01))  # taught just on the other side of 0
+    d = np.degrees(res.axes_rad[0, axis] - axes[0, axis])
+    assert abs(d) > 1e-4
+    axes[0, axis] = -np.sign(d) * np.radians(min(abs(d) / 2, 0.01))  # taught just on the other side of 0
     pose = fk(kr500, axes, tool=TOOL)
     s, t = status_turn(kr500, axes)
     folder = tmp_path / "p"
@@ -105,10 +108,10 @@ def test_ptp_whose_compensation_crosses_a6_zero_gets_its_turn_bit_rewritten(kr50
             tmp_path / "out", "--report", tmp_path / "r.json")
     assert r.exit_code == 0, r.output
     row = {x["name"]: x for x in json.loads((tmp_path / "r.json").read_text())}["XP1"]
-    assert row["compensated"] and any("T rewritten" in w and "A6" in w for w in row["warnings"])
+    assert row["compensated"] and any("T rewritten" in w and f"A{axis + 1}" in w for w in row["warnings"])
     new = load_program(tmp_path / "out" / "flip.src", config=folder / "$config.dat").targets
     xp1 = next(x for x in new if x.name == "XP1")
-    assert xp1.turn == t[0] ^ (1 << 5) and xp1.status == s[0]
+    assert xp1.turn == t[0] ^ (1 << axis) and xp1.status == s[0]
 
 
 def test_every_use_of_a_shared_literal_reads_the_written_values(kr500, geometric_cell, fitted):

@@ -250,14 +250,17 @@ def test_interrupt_routine_that_changes_the_tool_taints_every_later_target():
 
 
 # ---------------------------------------------------------------- shared data lists
+#: A shared list as found in the field (points several programs use, declared GLOBAL).
+SHARED_LIST = (b"DEFDAT  XPOINTS PUBLIC\r\n"
+               b"DECL GLOBAL E6POS XST1={X 62.5,Y 118.4,Z 95.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
+               b"DECL GLOBAL FDAT FST1={TOOL_NO 1,BASE_NO 2,IPO_FRAME #BASE}\r\n"
+               b"DECL E6POS XLOCAL={X 1.0,Y 2.0,Z 3.0,A 0.0,B 0.0,C 0.0}\r\nENDDAT\r\n")
+
+
 def test_shared_list_points_are_compensable_in_their_own_file(tmp_path):
     (tmp_path / "st1.src").write_bytes(b"DEF st1( )\r\nFDAT_ACT=FST1\r\nBAS(#PTP_PARAMS,100)\r\nPTP XST1\r\n"
                                        b"PTP XLOCAL\r\nEND\r\n")
-    (tmp_path / "xPoints.dat").write_bytes(
-        b"DEFDAT  XPOINTS PUBLIC\r\n"
-        b"DECL GLOBAL E6POS XST1={X 62.5,Y 118.4,Z 95.0,A 0.0,B 0.0,C 0.0,S 6,T 50}\r\n"
-        b"DECL GLOBAL FDAT FST1={TOOL_NO 1,BASE_NO 2,IPO_FRAME #BASE}\r\n"
-        b"DECL E6POS XLOCAL={X 1.0,Y 2.0,Z 3.0,A 0.0,B 0.0,C 0.0}\r\nENDDAT\r\n")
+    (tmp_path / "xPoints.dat").write_bytes(SHARED_LIST)
     (tmp_path / "other.dat").write_bytes(b"DEFDAT OTHER\r\nDECL E6POS XO={X 1,Y 2,Z 3,A 0,B 0,C 0}\r\nENDDAT\r\n")
     for kw in ({"dat": [tmp_path / "xPoints.dat"], "search_tree": False}, {}):   # given, or found in the tree
         prog = krl.load_program(tmp_path / "st1.src", config=SAMPLES / "$config.dat", **kw)
@@ -314,24 +317,8 @@ class _Gen:
         lines = []
         for s in stmts:
             k = s[0]
-            if k == "tool":
-                lines.append(f"{ind}$TOOL=TOOL_DATA[{s[1]}]")
-            elif k == "bas":
-                lines.append(f"{ind}BAS(#TOOL,{s[1]})")
-            elif k == "bas_param":
-                lines.append(f"{ind}BAS(#TOOL,NP)")
-            elif k == "fdat":
-                lines.append(f"{ind}FDAT_ACT=FP{s[1]}")
-            elif k == "fdat_no":
-                lines.append(f"{ind}FDAT_ACT.TOOL_NO={s[1]}")
-            elif k == "frames":
-                lines.append(f"{ind}BAS(#FRAMES)")
-            elif k == "unknown":
-                lines.append(f"{ind}$TOOL=TOOL_DATA[nRuntime]")
-            elif k == "notfound":
-                lines.append(f"{ind}ext_routine{s[1]}()")
-            elif k == "motion":
-                lines.append(f"{ind}LIN XP{s[1]}")
+            if k in _TEXT:
+                lines.append(ind + _TEXT[k].format(*s[1:]))
             elif k == "call":
                 lines.append(f"{ind}R{s[1]}({'' if s[2] is None else s[2]})")
             elif k == "if":
@@ -345,6 +332,10 @@ class _Gen:
 
 
 TOP = None
+#: The KRL of each generated statement kind (its number fills the braces).
+_TEXT = {"tool": "$TOOL=TOOL_DATA[{}]", "bas": "BAS(#TOOL,{})", "bas_param": "BAS(#TOOL,NP)", "fdat": "FDAT_ACT=FP{}",
+         "fdat_no": "FDAT_ACT.TOOL_NO={}", "frames": "BAS(#FRAMES)", "unknown": "$TOOL=TOOL_DATA[nRuntime]",
+         "notfound": "ext_routine{}()", "motion": "LIN XP{}"}
 
 
 def _interpret(gen, bodies):
