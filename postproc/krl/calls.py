@@ -186,6 +186,10 @@ class Library:
                 self.warnings.append(f"{p}: not read: {e}")
         return self._public
 
+    def public_dats_read(self) -> list[Document]:
+        """The PUBLIC data lists read so far (none until a name was not found elsewhere)."""
+        return list(self._public or ())
+
     def documents(self) -> list[Document]:
         """Every document read (for their warnings)."""
         docs = [d for u in self.units for d in (u.src, u.dat) if d is not None]

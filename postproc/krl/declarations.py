@@ -16,11 +16,10 @@ import os
 import re
 from typing import NamedTuple
 
-from .aggregate import parse_aggregate
+from .aggregate import Aggregate, parse_aggregate
 from .document import Block, Document, Routine, ValueRef
 from .expressions import ID, INT, VAR, KEYWORDS, PURE_FUNCTIONS, calls_in, norm_idx
 from .target import POSITION_TYPES
-from .aggregate import Aggregate
 
 __all__ = ["Unit", "DeclarationsStage"]
 

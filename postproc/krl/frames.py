@@ -27,7 +27,7 @@ from kinematics.frames import compose, frame_to_matrix
 from .aggregate import POS_FIELDS, parse_aggregate, value_kind
 from .document import Stmt, ValueRef
 from .errors import KrlSyntaxError
-from .expressions import ID, INT, VAR, split_top
+from .expressions import ID, VAR, split_top
 from .target import NULLFRAME, WORLD, FrameRef, unknown_frame
 
 __all__ = ["State", "Fdat", "Unk", "merge", "FramesStage", "initial_state"]

@@ -29,7 +29,7 @@ from sys import intern as _intern
 from .aggregate import _NUMSTART, AXIS_FIELDS, POS_FIELDS, parse_aggregate
 from .declarations import Lit
 from .document import Stmt
-from .expressions import ID, INT, VAR, split_top
+from .expressions import VAR, split_top
 from .frames import State
 from .target import CARTESIAN_TYPES, POSITION_TYPES, Target
 

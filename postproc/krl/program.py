@@ -62,7 +62,7 @@ class Program:
         return own + [d for d in self.shared_dats() if d not in own]
 
     def shared_dats(self) -> list[Document]:
-        found = self.library.public_dats() if self.library is not None and self.library._public is not None else []
+        found = self.library.public_dats_read() if self.library is not None else []
         return list(self.dats) + [d for d in found if d not in self.dats]
 
     def path_of(self, doc: Document) -> Path:

@@ -11,11 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from kinematics import frame_to_matrix
 from postproc import krl
 from postproc.krl import Library
 
