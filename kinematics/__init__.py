@@ -16,6 +16,7 @@ from .frames import (
     format_frame,
     compose,
     inverse,
+    transform_points,
 )
 from .fk import fk, fk_dh, fk_frames, fk_position
 from .ik import IKResult, ik, status_turn, REASONS
@@ -28,7 +29,7 @@ __all__ = [
     "DHTable", "Inertial", "RobotModel", "DH_PARAMETER_NAMES",
     "RobotDescriptionError", "load_robot", "dump_robot_toml", "known_robots",
     "FrameSyntaxError", "abc_to_matrix", "matrix_to_abc", "frame_to_matrix", "matrix_to_frame",
-    "parse_frame", "format_frame", "compose", "inverse",
+    "parse_frame", "format_frame", "compose", "inverse", "transform_points",
     "fk", "fk_dh", "fk_frames", "fk_position",
     "IKResult", "ik", "status_turn", "REASONS",
     "position_jacobian", "dh_jacobian", "tcp_jacobians",

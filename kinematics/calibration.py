@@ -36,6 +36,7 @@ import numpy as np
 from scipy.linalg import qr
 from scipy.spatial.transform import Rotation
 
+from .frames import transform_points
 from .jacobian import tcp_jacobians
 from .robot import DH_PARAMETER_NAMES, DHTable, RobotModel
 
@@ -96,9 +97,12 @@ class CalibrationResult:
     tool_offset_mm : ndarray (3,)
         Calibrated TCP offset in the flange frame.
     base : ndarray (4, 4)
-        Robot base in measurement coordinates (identity unless the base was estimated).
+        Robot base in measurement coordinates (the known base ``base_guess``, identity by
+        default, unless the base was estimated).
     base_start : ndarray (4, 4)
         The base the fit started from (``base_guess`` or the rigid fit).
+    base_estimated : bool
+        Whether the base was a parameter of the fit.
     parameters : tuple of CalibrationParameter
         Every candidate parameter, fitted or fixed, in preference order.
     fixed : tuple of str
@@ -140,6 +144,7 @@ class CalibrationResult:
     notes: tuple = field(default_factory=tuple)
     independence: dict = field(default_factory=dict)
     base_start: np.ndarray = field(default_factory=lambda: np.eye(4))
+    base_estimated: bool = False
 
     def parameter(self, name: str) -> CalibrationParameter:
         for p in self.parameters:
@@ -150,17 +155,19 @@ class CalibrationResult:
     def predict(self, robot: RobotModel, axes_rad: np.ndarray) -> np.ndarray:
         """TCP positions (N, 3) predicted by the calibrated model, in measurement coordinates."""
         pos = tcp_jacobians(robot, axes_rad, table=self.table, tool_offset_mm=self.tool_offset_mm).position
-        return pos @ self.base[:3, :3].T + self.base[:3, 3]
+        return transform_points(self.base, pos)
 
-    def robot(self, robot: RobotModel, tool: np.ndarray | None = None) -> RobotModel:
-        """``robot`` with the calibrated table as its actual table and the calibrated tool.
+    def robot(self, robot: RobotModel, tool: np.ndarray | None = None, source: str = "") -> RobotModel:
+        """``robot`` with the calibrated geometry: the calibrated table as its actual table
+        (marked calibrated, ``source`` saying where it came from), the calibrated tool and
+        the base the measurements were fitted in.
 
         The tool's orientation comes from ``tool`` (4×4, the tool the measurements were
         taken with; default the robot's own), its translation is the calibrated offset.
         """
         tool = np.array(robot.tool if tool is None else tool, dtype=float)
         tool[:3, 3] = self.tool_offset_mm
-        return robot.with_actual(self.table, tool=tool)
+        return robot.with_actual(self.table, tool=tool, base=self.base, actual_source=source, actual_calibrated=True)
 
 
 def parameter_names(table_n: int = 6) -> list[str]:
@@ -257,9 +264,10 @@ def calibrate(
     estimate_tool, estimate_base : bool
         Whether the tool offset and the base transform are parameters.
     base_guess : ndarray (4, 4), optional
-        Starting base (robot base in measurement coordinates, e.g. from
-        :func:`kinematics.basefit.fit_base_frame`); by default a rigid fit of the
-        starting model's positions to the measurements. Ignored unless ``estimate_base``.
+        Robot base in measurement coordinates. With ``estimate_base`` the starting base
+        (e.g. from :func:`kinematics.basefit.fit_base_frame`; by default a rigid fit of
+        the starting model's positions to the measurements); without it the known base
+        the measurements are in (default identity: the robot base frame), kept fixed.
     params : list of str, optional
         Candidate parameters (names as in :func:`default_parameters`); default that set.
     start_table : 'nominal', 'actual' or DHTable
@@ -317,7 +325,7 @@ def calibrate(
         else:
             base0 = np.asarray(base_guess, dtype=float)
     else:
-        base0 = np.eye(4)
+        base0 = np.eye(4) if base_guess is None else np.asarray(base_guess, dtype=float)
 
     dh_index = {f"{k}{j + 1}": (j, i) for j in range(table0.n) for i, k in enumerate(DH_PARAMETER_NAMES)}
     units = {n: ("rad" if (n.startswith(("theta", "alpha", "beta")) or n.startswith("base_r")) else "mm")
@@ -480,6 +488,7 @@ def calibrate(
         notes=tuple(notes),
         independence=dict(zip(cand, ratios)),
         base_start=base0,
+        base_estimated=bool(estimate_base),
     )
 
 
@@ -514,5 +523,5 @@ def simulate_measurements(
     axes = np.radians(deg)
     pos = tcp_jacobians(robot, axes, table=table, tool_offset_mm=np.asarray(tool_offset_mm, float)).position
     if placement is not None:
-        pos = pos @ placement[:3, :3].T + placement[:3, 3]
+        pos = transform_points(placement, pos)
     return axes, pos + rng.normal(0.0, noise_mm, pos.shape)

@@ -154,12 +154,13 @@ def loads_robot(text: str, *, source: str = "<string>", default_name: str = "rob
     hi = np.radians(_vector(lim.get("max_deg", [180] * 6), f"{where} [limits].max_deg"))
     if np.any(lo >= hi):
         raise RobotDescriptionError(f"{where} [limits]: min_deg must be below max_deg on every axis")
-    tool = np.eye(4)
-    if "tool" in data and "frame" in data["tool"]:
-        try:
-            tool = frame_to_matrix(parse_frame(str(data["tool"]["frame"])).frame())
-        except FrameSyntaxError as exc:
-            raise RobotDescriptionError(f"{where} [tool].frame: {exc}") from None
+    tool = _frame(data, "tool", where)
+    # the robot base in the frame the measurements are given in (postproc calibrate --estimate-base)
+    base = _frame(data, "base", where)
+    actual_info = data.get("actual", {})
+    calibrated = actual_info.get("calibrated", False)
+    if not isinstance(calibrated, bool):
+        raise RobotDescriptionError(f"{where} [actual].calibrated: expected true or false, got {calibrated!r}")
     payload = data.get("payload", {})
     # gravity in the robot base frame: a floor robot has (0, 0, -g); a wall or ceiling
     # mount (a rotated $ROBROOT) gives it here for the gravity torques
@@ -178,8 +179,21 @@ def loads_robot(text: str, *, source: str = "<string>", default_name: str = "rob
         payload_kg=float(payload.get("mass_kg", 0.0)),
         payload_com_mm=_vector(payload.get("com_mm", [0, 0, 0]), f"{where} [payload].com_mm", 3),
         gravity=gravity,
+        base=base,
+        actual_source=str(actual_info.get("source", "")),
+        actual_calibrated=calibrated,
         source=source,
     )
+
+
+def _frame(data: dict, section: str, where: str) -> np.ndarray:
+    """The 4×4 matrix of ``[section] frame = "X .., Y .., Z .., A .., B .., C .."`` (identity if absent)."""
+    if section not in data or "frame" not in data[section]:
+        return np.eye(4)
+    try:
+        return frame_to_matrix(parse_frame(str(data[section]["frame"])).frame())
+    except FrameSyntaxError as exc:
+        raise RobotDescriptionError(f"{where} [{section}].frame: {exc}") from None
 
 
 def _fmt_list(values, fmt: str = "{!r}") -> str:
@@ -193,10 +207,12 @@ def _toml_string(text: str) -> str:
     return json.dumps(str(text), ensure_ascii=False)
 
 
-def dump_robot_toml(robot: RobotModel, *, actual_source: str = "") -> str:
+def dump_robot_toml(robot: RobotModel, *, actual_source: str | None = None) -> str:
     """TOML text of a robot description (inverse of :func:`load_robot`).
 
     Angles are written in radians (``*_rad``) so nothing is lost to rounding.
+    ``actual_source`` replaces the robot's :attr:`~kinematics.robot.RobotModel.actual_source`.
+    A ``[base]`` section is written when the base is not the identity.
     """
     from .frames import matrix_to_frame, format_frame
 
@@ -216,11 +232,13 @@ def dump_robot_toml(robot: RobotModel, *, actual_source: str = "") -> str:
     ]
     tables = [("nominal", robot.nominal, "")]
     if robot.actual is not None:
-        tables.append(("actual", robot.actual, actual_source))
+        tables.append(("actual", robot.actual, robot.actual_source if actual_source is None else actual_source))
     for title, table, src in tables:
         lines.append(f"[{title}]")
         if src:
             lines.append(f"source = {_toml_string(src)}")
+        if title == "actual" and robot.actual_calibrated:
+            lines.append("calibrated = true   # the geometry of this robot, calibrated on its measurements")
         for key in DH_PARAMETER_NAMES:
             unit = "_mm" if key in ("d", "a") else "_rad"
             lines.append(f"{key}{unit} = {_fmt_list(getattr(table, key))}")
@@ -238,6 +256,7 @@ def dump_robot_toml(robot: RobotModel, *, actual_source: str = "") -> str:
         "[tool]",
         f'frame = "{format_frame(matrix_to_frame(robot.tool), digits=9)}"',
         "",
+        *_base_lines(robot.base),
         "[payload]",
         f"mass_kg = {robot.payload_kg:.12g}",
         f"com_mm = {_fmt_list(robot.payload_com_mm)}",
@@ -247,3 +266,17 @@ def dump_robot_toml(robot: RobotModel, *, actual_source: str = "") -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _base_lines(base: np.ndarray) -> list[str]:
+    from .frames import matrix_to_frame, format_frame
+
+    if np.array_equal(base, np.eye(4)):
+        return []
+    return [
+        "# the robot base in the frame the measurements are given in: measured = base * (TCP in the",
+        "# robot base frame); postproc maps measured points into the robot base frame with it",
+        "[base]",
+        f'frame = "{format_frame(matrix_to_frame(base), digits=9)}"',
+        "",
+    ]

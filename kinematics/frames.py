@@ -22,6 +22,7 @@ __all__ = [
     "format_frame",
     "compose",
     "inverse",
+    "transform_points",
     "rot_x",
     "rot_y",
     "rot_z",
@@ -122,6 +123,12 @@ def inverse(mat: np.ndarray) -> np.ndarray:
     out[..., :3, 3] = -(rt @ mat[..., :3, 3, None])[..., 0]
     out[..., 3, 3] = 1.0
     return out
+
+
+def transform_points(mat: np.ndarray, xyz: np.ndarray) -> np.ndarray:
+    """Points ``(N, 3)`` mapped by the rigid transform ``mat`` (4×4): ``R·p + t`` per row."""
+    mat = np.asarray(mat, dtype=float)
+    return np.asarray(xyz, dtype=float) @ mat[:3, :3].T + mat[:3, 3]
 
 
 # --------------------------------------------------------------------------- strings

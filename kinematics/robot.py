@@ -113,6 +113,17 @@ class RobotModel:
         Default payload mass; ``payload_com_mm`` its centre relative to the flange.
     gravity : ndarray (3,)
         Gravity in the base frame, m/s².
+    base : ndarray (4, 4)
+        The robot base in the frame its measurements are given in (the tracker's, or the
+        frame of a base-frame file): measured = ``base`` · TCP in the robot base frame.
+        Identity (the default) when the measurements are in the robot base frame; set by
+        ``postproc calibrate --estimate-base``.
+    actual_source : str
+        Where the actual table came from (e.g. ``postproc calibrate ...``).
+    actual_calibrated : bool
+        The actual table (with ``tool`` and ``base``) is a calibration of this robot from
+        its measurements, to be used as its geometry; a table that only describes a
+        reference (a simulation's truth) leaves it False.
     source : str
         Where the description came from (path), for messages.
     """
@@ -129,6 +140,9 @@ class RobotModel:
     payload_kg: float = 0.0
     payload_com_mm: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
     gravity: np.ndarray = field(default_factory=lambda: _frozen([0.0, 0.0, -9.80665]))
+    base: np.ndarray = field(default_factory=lambda: _frozen(np.eye(4)))
+    actual_source: str = ""
+    actual_calibrated: bool = False
     source: str = ""
 
     def __post_init__(self):
@@ -144,6 +158,9 @@ class RobotModel:
         object.__setattr__(self, "tool", _frozen(self.tool, (4, 4)))
         object.__setattr__(self, "payload_com_mm", _frozen(self.payload_com_mm, (3,)))
         object.__setattr__(self, "gravity", _frozen(self.gravity, (3,)))
+        object.__setattr__(self, "base", _frozen(self.base, (4, 4)))
+        if self.actual_calibrated and self.actual is None:
+            raise ValueError(f"robot {self.name!r}: marked calibrated without an actual table")
         object.__setattr__(self, "inertials", tuple(self.inertials))
 
     # -- tables ---------------------------------------------------------------------

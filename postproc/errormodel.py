@@ -1,10 +1,20 @@
 """The fitted error model: kriging of the TCP position error on the axis values.
 
-``error = measured − nominal`` TCP position (robot base frame, mm) at the reported axis
-values; the kriging model predicts it from the six axis values (radians; DACE's
-normalisation makes the unit immaterial to the fit). The model file is the kriging file
-(:func:`kriging.save`, no pickle) with this module's metadata: format, robot, tool,
-training region and fit statistics.
+``error = real − nominal`` TCP position (robot base frame, mm) at the reported axis
+values, where the nominal position is the controller's (nominal table, the tool the
+points were measured with). Two kinds of model predict it:
+
+* **kriging alone** (the seed paper's): the kriging model is fitted to measured − nominal;
+* **hybrid**: a calibrated geometry (actual D-H table, tool and base, see
+  :attr:`ErrorModel.geometry`) predicts the real position, and the kriging model is fitted
+  to what it leaves: ``error = geometry FK − nominal FK + kriged residual``.
+
+Measured points are in the frame the robot's base was measured in; a calibrated base
+maps them into the robot base frame first (:func:`points_in_base`). The kriging model
+takes the six axis values (radians; DACE's normalisation makes the unit immaterial to the
+fit). The model file is the kriging file (:func:`kriging.save`, no pickle) with this
+module's metadata: format, robot, tool, geometry, training region and fit statistics.
+Format 1 files (kriging alone, before the hybrid model) still load.
 """
 
 from __future__ import annotations
@@ -15,21 +25,48 @@ from pathlib import Path
 
 import numpy as np
 
-from kinematics import dump_robot_toml, fk_position, matrix_to_frame, frame_to_matrix
+from kinematics import dump_robot_toml, fk_position, inverse, matrix_to_frame, frame_to_matrix, transform_points
 from kinematics.description import RobotDescriptionError, loads_robot
 from kinematics.robot import RobotModel
 
 from .errors import InputError
 
-__all__ = ["ErrorModel", "FORMAT", "nominal_errors", "robot_fingerprint", "TrainingRegion"]
+__all__ = ["ErrorModel", "FORMAT", "nominal_errors", "geometry_positions", "kriged_errors", "points_in_base", "robot_fingerprint",
+           "TrainingRegion"]
 
 FORMAT = "postproc-error-model"
-FORMAT_VERSION = 1
+#: 2: the calibrated geometry (hybrid model); 1: kriging alone (still read).
+FORMAT_VERSION = 2
 
 
 def nominal_errors(robot: RobotModel, axes_rad: np.ndarray, xyz_mm: np.ndarray, tool: np.ndarray) -> np.ndarray:
     """Measured − nominal TCP positions (N, 3), mm, at the reported axis values."""
     return np.asarray(xyz_mm, dtype=float) - fk_position(robot, axes_rad, tool_offset_mm=np.asarray(tool)[:3, 3])
+
+
+def geometry_positions(geometry: RobotModel, axes_rad: np.ndarray) -> np.ndarray:
+    """TCP positions (N, 3), mm, in the robot base frame, of a calibrated geometry: its actual
+    table with its own (calibrated) tool."""
+    return fk_position(geometry, axes_rad, table="actual", tool_offset_mm=np.asarray(geometry.tool)[:3, 3])
+
+
+def kriged_errors(robot: RobotModel, tool: np.ndarray, geometry: RobotModel | None, axes_rad: np.ndarray,
+                  xyz_mm: np.ndarray) -> np.ndarray:
+    """What an error model's kriging is fitted to (N, 3), mm: for a hybrid model the measured
+    points (measurement frame) mapped into the robot base frame minus the calibrated
+    geometry's positions; for kriging alone (``geometry`` None) measured − nominal."""
+    if geometry is None:
+        return nominal_errors(robot, axes_rad, xyz_mm, tool)
+    return points_in_base(geometry, xyz_mm) - geometry_positions(geometry, axes_rad)
+
+
+def points_in_base(robot: RobotModel, xyz_mm: np.ndarray) -> np.ndarray:
+    """Measured points (N, 3) mapped into the robot base frame by the robot's base
+    (:attr:`~kinematics.robot.RobotModel.base`, the robot base in the measurement frame)."""
+    xyz = np.asarray(xyz_mm, dtype=float)
+    if np.array_equal(robot.base, np.eye(4)):
+        return xyz
+    return transform_points(inverse(robot.base), xyz)
 
 
 def robot_fingerprint(robot: RobotModel) -> str:
@@ -96,6 +133,10 @@ class ErrorModel:
     payload_kg : (float, float) or None
         Range of the payload the measurements were taken with (None: not recorded). Joint
         compliance makes the error depend on the payload, so the model is valid for these.
+    geometry : RobotModel or None
+        The hybrid model's calibrated geometry: a description of the same robot (same
+        nominal table) whose actual table, tool and base are calibrated; the kriging model
+        then holds the residual of its positions. None: kriging alone (measured − nominal).
     """
 
     kriging: object
@@ -104,6 +145,38 @@ class ErrorModel:
     region: TrainingRegion
     stats: dict = field(default_factory=dict)
     payload_kg: tuple | None = None
+    geometry: RobotModel | None = None
+
+    def __post_init__(self):
+        if self.geometry is not None:
+            if self.geometry.actual is None:
+                raise ValueError("the geometry of a hybrid model needs an actual table")
+            if robot_fingerprint(self.geometry) != robot_fingerprint(self.robot):
+                raise ValueError(f"the geometry ({self.geometry.source or self.geometry.name}) is calibrated for "
+                                 f"another nominal robot than {self.robot.name!r}")
+
+    @property
+    def base(self) -> np.ndarray:
+        """The robot base in the measurement frame (identity for kriging alone)."""
+        return np.eye(4) if self.geometry is None else np.array(self.geometry.base)
+
+    @property
+    def kind(self) -> str:
+        """``'hybrid'`` (calibrated geometry + kriging) or ``'kriging'`` (kriging alone)."""
+        return "kriging" if self.geometry is None else "hybrid"
+
+    def geometric_error(self, axes_rad: np.ndarray) -> np.ndarray:
+        """Calibrated − nominal TCP position (N, 3), mm, robot base frame (zeros for kriging alone)."""
+        axes = np.atleast_2d(np.asarray(axes_rad, dtype=float))
+        if self.geometry is None:
+            return np.zeros((len(axes), 3))
+        return geometry_positions(self.geometry, axes) - fk_position(self.robot, axes, tool_offset_mm=self.tool[:3, 3])
+
+    def measured_frame_residuals(self, axes_rad: np.ndarray, xyz_mm: np.ndarray, error_mm: np.ndarray) -> np.ndarray:
+        """Measured − predicted positions (N, 3), mm, in the measurement frame, for a predicted
+        error ``error_mm`` (robot base frame) at the axis values: what compensation leaves."""
+        reached = fk_position(self.robot, axes_rad, tool_offset_mm=self.tool[:3, 3]) + error_mm
+        return np.asarray(xyz_mm, dtype=float) - transform_points(self.base, reached)
 
     def check_payload(self, payload_kg: float, tol_kg: float = 5.0) -> None:
         """Refuse a payload outside the one the model was measured with (± ``tol_kg``)."""
@@ -118,12 +191,26 @@ class ErrorModel:
             )
 
     def predict(self, axes_rad: np.ndarray, return_mse: bool = False):
-        """Predicted error (N, 3) mm at axis values (N, 6) rad [, and its MSE (N, 3) mm²]."""
+        """Predicted error real − nominal (N, 3) mm, robot base frame, at axis values (N, 6) rad
+        [, and the kriging MSE (N, 3) mm²]: the calibrated geometry's error (hybrid) plus the
+        kriged residual."""
         axes = np.atleast_2d(np.asarray(axes_rad, dtype=float))
+        geo = self.geometric_error(axes) if self.geometry is not None else 0.0
         if return_mse:
             y, mse = self.kriging.predict(axes, return_mse=True)
-            return np.asarray(y).reshape(len(axes), 3), np.maximum(np.asarray(mse).reshape(len(axes), -1), 0.0)
-        return np.asarray(self.kriging.predict(axes)).reshape(len(axes), 3)
+            return (np.asarray(y).reshape(len(axes), 3) + geo,
+                    np.maximum(np.asarray(mse).reshape(len(axes), -1), 0.0))
+        return np.asarray(self.kriging.predict(axes)).reshape(len(axes), 3) + geo
+
+    def describe(self) -> str:
+        """One line: what the model predicts from (for reports)."""
+        corr = getattr(self.kriging, "corr", "?")
+        if self.geometry is None:
+            return f"kriging ({corr}) of measured - nominal"
+        g = self.geometry
+        what = g.actual_source or g.source or "calibrated geometry"
+        base = "" if np.array_equal(g.base, np.eye(4)) else ", base"
+        return f"calibrated geometry (D-H table, tool{base}: {what}) + kriging ({corr}) of its residual"
 
     def check_robot(self, robot: RobotModel) -> None:
         """Refuse a robot whose nominal geometry differs from the one the model was fitted for."""
@@ -148,6 +235,7 @@ class ErrorModel:
             "region": self.region.to_json(),
             "stats": self.stats,
             "payload_kg": None if self.payload_kg is None else [float(v) for v in self.payload_kg],
+            "geometry_toml": None if self.geometry is None else dump_robot_toml(self.geometry),
         }
         self.kriging.save(path, metadata=meta)
 
@@ -175,6 +263,10 @@ class ErrorModel:
             robot = loads_robot(str(meta["robot_toml"]), source=f"{path} (embedded robot)")
             if robot_fingerprint(robot) != str(meta["robot_fingerprint"]):
                 raise ValueError("embedded robot description does not match its fingerprint")
+            geo_toml = meta.get("geometry_toml")     # absent in format 1
+            geometry = None if geo_toml is None else loads_robot(str(geo_toml), source=f"{path} (calibrated geometry)")
+            if geometry is not None and not geometry.actual_calibrated:
+                raise ValueError("the embedded geometry is not a calibration")
             return cls(
                 kriging=krig,
                 robot=robot,
@@ -182,6 +274,7 @@ class ErrorModel:
                 region=TrainingRegion.from_json(meta["region"]),
                 stats=dict(meta.get("stats", {})),
                 payload_kg=None if meta.get("payload_kg") is None else tuple(float(v) for v in meta["payload_kg"]),
+                geometry=geometry,
             )
         except (KeyError, TypeError, ValueError, RobotDescriptionError) as exc:
             raise InputError(f"{path}: model metadata incomplete or corrupt ({exc})") from None

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import click
 import numpy as np
 
-from kinematics.calibration import CalibrationError, calibrate, residual_stats
+from kinematics.calibration import residual_stats
 from kinematics.description import dump_robot_toml
-from kinematics.frames import format_frame, matrix_to_frame
+from kinematics.frames import format_frame, matrix_to_frame, transform_points
 
 from ..errors import InputError
 from ..fileio import atomic_write_text
+from ..geometry import calibrate_geometry
 from ..measurements import frame_document, read_frame_file, read_measurements, write_frame_file
 from ._common import echo_json, get_robot, json_option, robot_option, tool_matrix, tool_option
 
@@ -50,14 +49,18 @@ def _param_json(p) -> dict:
 @click.option("--heldout", "heldout", type=click.Path(dir_okay=False), default=None, metavar="HELDOUT.csv",
               help="Points kept out of the fit, to validate the calibrated model on (same frame as MEAS.csv).")
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False), metavar="OUT.toml",
-              help="Robot description whose actual table (and tool) is the calibrated one.")
+              help="Robot description whose actual table, tool and base are the calibrated ones "
+              "(fit --geometry, fit/diagnose --robot take it as it is).")
 @click.option("--base", "base_file", type=click.Path(dir_okay=False), default=None, metavar="FRAME_FILE",
-              help="The points are in tracker coordinates: estimate the base transform, starting from this "
-              "base-frame file (postproc basefit -o).")
+              help="Estimate the base, starting from this base-frame file (postproc basefit -o): for points in "
+              "tracker coordinates.")
 @click.option("--estimate-base", "estimate_base", is_flag=True,
-              help="The points are in tracker coordinates: estimate the base transform from a rigid fit.")
+              help="Estimate the base (the robot base in the points' frame), starting from a rigid fit. Needed "
+              "for points in tracker coordinates, and for points whose base frame comes from a registration "
+              "(circle fits, hand-eye) less accurate than the error calibrated; see below.")
 @click.option("--base-out", "base_out", type=click.Path(dir_okay=False), default=None, metavar="FRAME_FILE",
-              help="With --base or --estimate-base: write the calibrated base frame as a base-frame file.")
+              help="With --base or --estimate-base: also write the calibrated base as a base-frame file "
+              "(postproc transform --base); OUT.toml holds it in any case.")
 @click.option("--fix-tool", "fix_tool", is_flag=True, help="Keep the tool offset as given instead of estimating it.")
 @click.option("--max-rms", "max_rms", default=MAX_RMS_MM, show_default=True, type=click.FloatRange(0, None,
               min_open=True), metavar="MM",
@@ -77,39 +80,54 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
     the tool offset, θ1 and d1 against the base) are fixed and named. Residual statistics
     (lengths of the 3-D errors) are printed before and after, on the training and the
     held-out points.
+
+    \b
+    When the base must be estimated (--estimate-base, or --base FILE):
+    - the points are in tracker coordinates (not transformed into the robot base frame);
+    - the points were transformed with a base frame less accurate than the error being
+      calibrated (circle fits, a hand-eye calibration: a few tenths of a mm, a few
+      hundredths of a degree). A base error left out of the fit is partly taken up by the
+      D-H parameters of the first axes and partly left in the residual, and the held-out
+      points show it (compare with --heldout).
+    Leave it off when the points are in the robot base frame by construction (simulated
+    data, a base measured more accurately than the robot's error): the base costs six
+    parameters and fixes θ1 and d1 against it.
+
+    OUT.toml carries the calibrated table, tool and base ([base]: the robot base in the
+    points' frame); fit --geometry OUT.toml, fit/diagnose --robot OUT.toml and the models
+    fitted on it map the points into the robot base frame with it.
+
+    \b
+    Example:
+      postproc calibrate train.csv --robot kr500-3 --tool "X 0,Y 0,Z 350,A 0,B -90,C 0" \\
+          --heldout heldout.csv -o kr500-3-calibrated.toml
     """
     model = get_robot(robot)
     tool_mat = tool_matrix(model, tool)
     m = read_measurements(meas, robot=model)
     h = read_measurements(heldout, robot=model) if heldout else None
-    base_guess = None
-    if base_file:
-        base_guess, _ = read_frame_file(base_file)
+    # without --base/--estimate-base the points are in the frame of the description's base
+    # (identity, or the [base] of a description calibrate wrote); --estimate-base starts
+    # from a rigid fit
+    base_guess = read_frame_file(base_file)[0] if base_file else None
     tracker = bool(base_file) or estimate_base
     if base_out and not tracker:
         raise InputError("--base-out needs --base or --estimate-base (the points are then in tracker coordinates)")
-    try:
-        res = calibrate(
-            model, m.axes_rad, m.xyz_mm, tool_offset_mm=tool_mat[:3, 3], estimate_tool=not fix_tool,
-            estimate_base=tracker, base_guess=base_guess,
-        )
-    except CalibrationError as exc:
-        raise InputError(f"{meas}: {exc}") from None
+    calibrated, res = calibrate_geometry(model, m, tool_mat, estimate_base=tracker, estimate_tool=not fix_tool,
+                                         base_guess=base_guess)
     before = residual_stats(res.residuals_before_mm)
     train = residual_stats(res.residuals_mm)
     held = held_before = None
     if h is not None:
         held = residual_stats(res.predict(model, h.axes_rad) - h.xyz_mm)
-        start_pos = _start_prediction(model, h.axes_rad, tool_mat[:3, 3], res, tracker)
+        start_pos = _start_prediction(model, h.axes_rad, tool_mat[:3, 3], res)
         held_before = residual_stats(start_pos - h.xyz_mm)
     problems = _implausible(train, held, held_before, max_rms)
     if problems and not force:
         raise InputError(f"{meas}: calibration not written: {'; '.join(problems)} (--force writes it anyway)")
     # a fit that stopped early may still be good: the checks above judge it
     warnings = problems + ([] if res.success else [f"the fit did not converge ({res.message})"])
-    calibrated = res.robot(model, tool_mat)
-    src = f"postproc calibrate {Path(meas).name}: {len(m)} points, RMS {train['rms_mm']:.4f} mm"
-    atomic_write_text(output, dump_robot_toml(calibrated, actual_source=src))
+    atomic_write_text(output, dump_robot_toml(calibrated))
     if base_out:
         write_frame_file(base_out, frame_document(res.base, robot=model.name, source=str(meas),
                                                   note="base frame refined by postproc calibrate"))
@@ -124,7 +142,8 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         "rank": res.rank,
         "sigma_mm": res.sigma_mm,
         "tool_mm": {"x": res.tool_offset_mm[0], "y": res.tool_offset_mm[1], "z": res.tool_offset_mm[2]},
-        "base": (dict(zip("xyzabc", map(float, matrix_to_frame(res.base)))) if tracker else None),
+        "base": (dict(zip("xyzabc", map(float, matrix_to_frame(res.base))))
+                 if tracker or not np.array_equal(res.base, np.eye(4)) else None),
         "converged": res.success,
         "warnings": warnings,
         "output": str(output),
@@ -152,7 +171,7 @@ def command(meas, robot, tool, heldout, output, base_file, estimate_base, base_o
         tag = "  fixed" if p.fixed else ""
         click.echo(f"  {p.name:<9} {j['start']:>14.6f} {j['value']:>14.6f} {j['std']:>10.2g} {j['unit']}{tag}")
     if tracker:
-        click.echo(f"  base in tracker coordinates: {format_frame(matrix_to_frame(res.base), digits=4)}")
+        click.echo(f"  base (the robot base in the points' frame): {format_frame(matrix_to_frame(res.base), digits=4)}")
     click.echo(f"  written to {output}")
 
 
@@ -172,12 +191,9 @@ def _implausible(train: dict, held: dict | None, held_before: dict | None, max_r
     return out
 
 
-def _start_prediction(model, axes_rad, tool_offset, res, tracker):
+def _start_prediction(model, axes_rad, tool_offset, res):
     """Positions the starting model predicts (nominal table, given tool, starting base)."""
     from kinematics.fk import fk_position
 
     pos = fk_position(model, axes_rad, table="nominal", tool_offset_mm=tool_offset)
-    if not tracker:
-        return pos
-    base0 = res.base_start
-    return pos @ base0[:3, :3].T + base0[:3, 3]
+    return transform_points(res.base_start, pos)

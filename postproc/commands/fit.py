@@ -9,10 +9,12 @@ from pathlib import Path
 import click
 import numpy as np
 
+from kinematics.frames import format_frame, matrix_to_frame
 from kriging import CORRELATIONS, Kriging, error_stats, kfold_residuals, loo_residuals, select
-from postproc.errormodel import ErrorModel, TrainingRegion, nominal_errors
+from postproc.errormodel import ErrorModel, TrainingRegion, kriged_errors, nominal_errors
 from postproc.errors import InputError
 from postproc.fileio import atomic_write_bytes
+from postproc.geometry import calibrate_geometry, geometry_from_description, geometry_summary
 from postproc.measurements import read_measurements
 
 from ._common import echo_json, get_robot, json_option, robot_option, tool_matrix, tool_option
@@ -46,9 +48,12 @@ def parse_cv(text: str):
     return k
 
 
-def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=None, payload_kg=None):
+def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=None, payload_kg=None,
+                    geometry=None):
     """Fit the error model; ``corr='auto'`` ranks all seven by cross-validation.
 
+    With ``geometry`` (a calibrated description, :mod:`postproc.geometry`) the model is the
+    hybrid one: the kriging is fitted to what the calibrated geometry leaves.
     The payload the model is valid for comes from the ``payload`` column, else from
     ``payload_kg`` (else it is not recorded).
 
@@ -58,7 +63,7 @@ def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=
         raise InputError(f"{meas.source}: {len(meas)} points; the error model needs at least 10")
     if cv != "loo" and not 2 <= cv <= len(meas):
         raise InputError(f"--cv {cv}: between 2 and {len(meas)} folds for {len(meas)} points")
-    err = nominal_errors(robot, meas.axes_rad, meas.xyz_mm, tool)
+    err = kriged_errors(robot, tool, geometry, meas.axes_rad, meas.xyz_mm)
     params = dict(regr=regr, nugget=nugget)
     table = None
     if corr == "auto":
@@ -86,14 +91,16 @@ def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=
             raise InputError(f"{meas.source}: cannot fit the {corr} model: {exc}") from None
         resid = loo_residuals(krig) if cv == "loo" else kfold_residuals(krig, k=cv)
     cv_stats = error_stats(resid)
-    raw = error_stats(err)
+    raw = error_stats(nominal_errors(robot, meas.axes_rad, meas.xyz_mm, tool))
     stats = {
+        "kind": "kriging" if geometry is None else "hybrid",
         "n_points": len(meas),
         "corr": krig.corr,
         "regr": int(regr),
         "nugget": "estimate" if nugget == "estimate" else ("dace" if nugget is None else float(nugget)),
         "cv": cv,
         "uncompensated_mm": raw,
+        "geometry_mm": None if geometry is None else error_stats(err),
         "cv_mm": cv_stats,
         "measurements": str(meas.source),
     }
@@ -106,15 +113,25 @@ def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=
     stats["payload_kg"] = None if payload is None else list(payload)
     model = ErrorModel(
         kriging=krig, robot=robot, tool=tool,
-        region=TrainingRegion.of(meas.axes_rad, meas.xyz_mm), stats=stats, payload_kg=payload,
+        region=TrainingRegion.of(meas.axes_rad, meas.xyz_mm), stats=stats, payload_kg=payload, geometry=geometry,
     )
     return model, table
 
 
 @click.command("fit")
 @click.argument("measurements", metavar="MEASUREMENTS.csv", type=click.Path(dir_okay=False))
-@robot_option()
+@robot_option(required=False)
 @tool_option()
+@click.option("--calibrate", "calibrate_first", is_flag=True,
+              help="Hybrid model: calibrate the geometry (D-H table and tool offset) on the points first, then "
+              "krige what the calibrated geometry leaves. The model file carries the geometry.")
+@click.option("--estimate-base", "estimate_base", is_flag=True,
+              help="With --calibrate: also estimate the robot base in the points' frame (see 'postproc calibrate "
+              "--help' for when it must be estimated).")
+@click.option("--fix-tool", "fix_tool", is_flag=True, help="With --calibrate: keep the tool offset as given.")
+@click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False), default=None, metavar="CAL.toml",
+              help="Hybrid model on a calibrated geometry: the description 'postproc calibrate -o CAL.toml' wrote "
+              "(its actual table, tool and base). A --robot that is such a description is used the same way.")
 @click.option("--corr", default="auto", show_default=True,
               type=click.Choice(["auto", *CORRELATIONS]),
               help="Correlation model; 'auto' ranks all seven by cross-validation and keeps the best.")
@@ -129,35 +146,107 @@ def fit_error_model(robot, meas, tool, *, corr: str, regr: int, nugget, cv, log=
               "(recorded in the model; compensate refuses another payload).")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write (.npz).")
 @json_option()
-def command(measurements, robot, tool, corr, regr, nugget_text, cv_text, payload_kg, output, as_json):
+def command(measurements, robot, tool, calibrate_first, estimate_base, fix_tool, geometry_path, corr, regr,
+            nugget_text, cv_text, payload_kg, output, as_json):
     """Fit the error model: kriging of measured − nominal TCP position on the axis angles.
 
     MEASUREMENTS.csv holds a1..a6 (deg) and x, y, z (mm, robot base frame) per point,
     measured at the TCP given by --tool. Prints the cross-validated max/mean/std of the
     residual error and writes the model file (robot, tool, training region, statistics).
+
+    With --calibrate (or --geometry CAL.toml) the model is the hybrid one: the calibrated
+    geometry predicts the position and the kriging models what it leaves (the non-geometric
+    errors). compensate still solves IK on the nominal table, as the controller does.
+
+    \b
+    Example:
+      postproc fit train.csv --robot kr500-3 --tool "X 0,Y 0,Z 350,A 0,B -90,C 0" --calibrate -o model.npz
     """
-    model_robot = get_robot(robot)
-    tool_m = tool_matrix(model_robot, tool)
+    log = None if as_json else (lambda msg: click.echo(msg, err=True))
+    model_robot, geometry_desc = _robots(robot, geometry_path, calibrate_first, estimate_base, fix_tool)
+    tool_m, tool_from = _fit_tool(model_robot, tool, geometry_desc)
     meas = read_measurements(measurements, robot=model_robot)
     out = Path(output)
-    log = None if as_json else (lambda msg: click.echo(msg, err=True))
+    if log:
+        log(f"tool: {format_frame(matrix_to_frame(tool_m), digits=4)} ({tool_from})")
+    geometry = _fit_geometry(model_robot, geometry_desc, meas, tool_m, calibrate_first=calibrate_first,
+                             estimate_base=estimate_base, fix_tool=fix_tool, log=log)
     model, table = fit_error_model(
         model_robot, meas, tool_m, corr=corr, regr=regr, nugget=parse_nugget(nugget_text), cv=parse_cv(cv_text), log=log,
-        payload_kg=payload_kg,
+        payload_kg=payload_kg, geometry=geometry,
     )
+    if geometry is not None:
+        model.stats["geometry"] = geometry_summary(geometry, model_robot, tool_m)
     _save_atomic(model, out)
     st = model.stats
     if as_json:
-        echo_json({"model": str(out), "corr": st["corr"], "cv": st["cv_mm"], "uncompensated": st["uncompensated_mm"],
-                   "ranking": table, "n_points": st["n_points"]})
+        echo_json({"model": str(out), "kind": model.kind, "corr": st["corr"], "cv": st["cv_mm"],
+                   "uncompensated": st["uncompensated_mm"], "geometry_residual": st["geometry_mm"],
+                   "geometry": st.get("geometry"), "tool": format_frame(matrix_to_frame(tool_m), digits=4),
+                   "tool_from": tool_from, "ranking": table, "n_points": st["n_points"]})
         return
     if table is not None:
         click.echo(_ranking_text(table, st["cv"]))
     u, c = st["uncompensated_mm"], st["cv_mm"]
     click.echo(f"uncompensated error: max {u['max']:.4f}  mean {u['mean']:.4f}  std {u['std']:.4f} mm")
-    click.echo(f"model {st['corr']} (regr {st['regr']}), cross-validated ({st['cv']}) residual: "
+    if geometry is not None:
+        g = st["geometry_mm"]
+        click.echo(f"calibrated geometry alone: max {g['max']:.4f}  mean {g['mean']:.4f}  std {g['std']:.4f} mm "
+                   f"({st['geometry']['source']})")
+    what = "hybrid: calibrated geometry + " if geometry is not None else ""
+    click.echo(f"model {what}{st['corr']} (regr {st['regr']}), cross-validated ({st['cv']}) residual: "
                f"max {c['max']:.4f}  mean {c['mean']:.4f}  std {c['std']:.4f} mm")
     click.echo(f"wrote {out}")
+
+
+def _robots(robot: str | None, geometry_path: str | None, calibrate_first: bool, estimate_base: bool,
+            fix_tool: bool):
+    """The robot the model is for and the description holding a calibrated geometry (or None)."""
+    if geometry_path and calibrate_first:
+        raise InputError("--geometry and --calibrate exclude each other: take a calibrated geometry, or calibrate now")
+    if (estimate_base or fix_tool) and not calibrate_first:
+        raise InputError(f"{'--estimate-base' if estimate_base else '--fix-tool'} needs --calibrate")
+    if robot is None and geometry_path is None:
+        raise InputError("give --robot (a robot name or description .toml)")
+    desc = get_robot(geometry_path) if geometry_path else None
+    model_robot = get_robot(robot) if robot is not None else desc
+    if desc is None and model_robot.actual_calibrated and not calibrate_first:
+        desc = model_robot      # a description calibrate wrote: its geometry is the one to use
+    return model_robot, desc
+
+
+def _fit_tool(robot, tool: str | None, geometry_desc):
+    """The tool the points were measured with, and where it came from (said to the user)."""
+    if tool is not None:
+        return tool_matrix(robot, tool), "--tool"
+    for desc in (robot, geometry_desc):
+        if desc is not None and not np.array_equal(desc.tool, np.eye(4)):
+            calibrated = " (a calibrated tool)" if desc.actual_calibrated else ""
+            return np.array(desc.tool), (f"the [tool] of {desc.source or desc.name}{calibrated}; give --tool with "
+                                         "the controller's tool data if it differs")
+    return np.eye(4), "no --tool and no [tool] in the description: the points are taken as measured at the flange"
+
+
+def _fit_geometry(robot, geometry_desc, meas, tool, *, calibrate_first: bool, estimate_base: bool, fix_tool: bool,
+                  log=None):
+    """The hybrid model's calibrated geometry: calibrated now (--calibrate), taken from a
+    description (--geometry, or a calibrated --robot), or None (kriging alone)."""
+    if calibrate_first:
+        what = "D-H table" + ("" if fix_tool else ", tool") + (", base" if estimate_base else "")
+        if log:
+            log(f"calibrating the geometry ({what}) on {len(meas)} points ...")
+        geometry, res = calibrate_geometry(robot, meas, tool, estimate_base=estimate_base, estimate_tool=not fix_tool,
+                                           how="postproc fit --calibrate")
+        if log:
+            log(f"  {res.rank} parameters fitted, fixed as not identifiable: {', '.join(res.fixed) or 'none'}"
+                + ("" if res.success else f"; the fit did not converge ({res.message})"))
+        return geometry
+    if geometry_desc is None:
+        return None
+    geometry = geometry_from_description(geometry_desc, robot)
+    if log:
+        log(f"geometry: {geometry.actual_source} (from {geometry_desc.source})")
+    return geometry
 
 
 def _ranking_text(table, cv) -> str:

@@ -1,13 +1,17 @@
 """A fitted error model on held-out measured points (seed paper 3.2, Table 3, Fig. 4).
 
 Uncompensated error of a point = ``measured − nominal`` TCP position at the reported axis
-values (the model file's tool); compensated = ``measured − nominal − predicted``, what a
-command shifted by the predicted error leaves to first order (the robot's repeatability
-and the tracker's noise included: they are in the measured position).
+values (the model file's tool), in the points' frame; compensated = ``measured − nominal −
+predicted``, what a command shifted by the predicted error leaves to first order (the
+robot's repeatability and the tracker's noise included: they are in the measured
+position). For a hybrid model (calibrated geometry + kriging) the prediction is the
+geometry's plus the kriged residual, in the points' frame through the model's base, and
+the calibrated geometry alone is measured too.
 """
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -22,7 +26,7 @@ from ..measurements import Measurements
 from .tables import axis_stats, norm_stats, stats_table
 
 __all__ = ["validate", "compare_models", "ValidationResult", "robot_for_model", "training_data", "PAPER_TABLE3",
-           "MAX_LISTED"]
+           "MAX_LISTED", "is_paper_robot"]
 
 #: The seed's Table 3 (mm): max, min, mean, std, measured KR 500-3.
 PAPER_TABLE3 = {
@@ -37,6 +41,11 @@ PAPER_TABLE3 = {
 }
 #: Points named in a warning at most.
 MAX_LISTED = 8
+
+
+def is_paper_robot(name: str) -> bool:
+    """Whether a robot name is the seed paper's KUKA KR 500-3 (whose Table 3 is worth printing)."""
+    return re.sub(r"[^a-z0-9]", "", name.lower()) in ("kr5003", "kukakr5003")
 
 
 def robot_for_model(model: ErrorModel, robot: str | None = None) -> RobotModel:
@@ -73,6 +82,14 @@ class ValidationResult:
     warnings: list = field(default_factory=list)
     #: with :func:`compare_models`: correlation model -> stats on the held-out points (or ``error``)
     comparison: dict = field(default_factory=dict)
+    #: hybrid model: what it is made of, and the calibrated geometry alone on the points
+    kind: str = "kriging"
+    description: str = ""
+    geometry: dict | None = None
+
+    @property
+    def paper_robot(self) -> bool:
+        return is_paper_robot(self.robot)
 
     @property
     def reduction(self) -> float:
@@ -86,9 +103,14 @@ class ValidationResult:
             "measurements": self.measurements,
             "robot": self.robot,
             "corr": self.corr,
+            "kind": self.kind,
+            "description": self.description,
             "n_points": self.n,
-            "table": [{"model": "none", **self.uncompensated}, {"model": self.corr, **self.compensated}],
+            "table": [{"model": "none", **self.uncompensated}]
+            + ([{"model": "geometry", **self.geometry}] if self.geometry else [])
+            + [{"model": self._label, **self.compensated}],
             "uncompensated": self.uncompensated,
+            "geometry": self.geometry,
             "compensated": self.compensated,
             "reduction": self.reduction,
             "axes": {"uncompensated": self.axes_before, "compensated": self.axes_after},
@@ -98,15 +120,26 @@ class ValidationResult:
             "fit": self.fit_stats,
             "comparison": [{"model": "none", **self.uncompensated}]
             + [{"model": c, **st} for c, st in self.comparison.items()] if self.comparison else None,
-            "paper_table3": {k: dict(zip(("max", "min", "mean", "std"), v)) for k, v in PAPER_TABLE3.items()},
+            "paper_table3": ({k: dict(zip(("max", "min", "mean", "std"), v)) for k, v in PAPER_TABLE3.items()}
+                             if self.paper_robot else None),
             "warnings": self.warnings,
         }
 
+    @property
+    def _label(self) -> str:
+        return self.corr if self.kind == "kriging" else f"geom+{self.corr}"
+
     def text(self) -> str:
         lines = [f"validation of {self.model_file} ({self.corr}, robot {self.robot}) on {self.n} held-out points "
-                 f"of {self.measurements}", ""]
-        lines.append(stats_table([("none", self.uncompensated), (self.corr, self.compensated)],
-                                 title="Table 3 - error norm before and after compensation, mm"))
+                 f"of {self.measurements}"]
+        if self.kind != "kriging":
+            lines.append(f"model: {self.description}")
+        rows = [("none", self.uncompensated)] + ([("geometry", self.geometry)] if self.geometry else []) + [
+            (self._label, self.compensated)]
+        title = ("Table 3 - " if self.paper_robot else "") + "error norm before and after compensation, mm"
+        lines += ["", stats_table(rows, title=title)]
+        if self.geometry:
+            lines.append("(geometry: the calibrated geometry alone; geom+: with the kriging of its residual)")
         lines.append(f"mean error reduced {self.reduction:.1f}x "
                      f"({self.uncompensated['mean']:.4f} -> {self.compensated['mean']:.4f} mm)")
         cv = self.fit_stats.get("cv_mm")
@@ -133,8 +166,9 @@ class ValidationResult:
                       f"{o['inside_compensated']['mean']:.4f} max {o['inside_compensated']['max']:.4f} mm"
                       if o.get("inside_compensated") else
                       f"outside the training region: {o['count']} points"]
-        lines += ["", "paper's Table 3 for comparison (mm):",
-                  stats_table([(k, dict(zip(("max", "min", "mean", "std"), v))) for k, v in PAPER_TABLE3.items()])]
+        if self.paper_robot:
+            lines += ["", "paper's Table 3 for comparison (mm):",
+                      stats_table([(k, dict(zip(("max", "min", "mean", "std"), v))) for k, v in PAPER_TABLE3.items()])]
         return "\n".join(lines)
 
 
@@ -171,7 +205,11 @@ def validate(model: ErrorModel, robot: RobotModel, meas: Measurements, *, model_
                         "not held out and flatter the result: validate on points not used for the fit")
     before = nominal_errors(robot, meas.axes_rad, meas.xyz_mm, tool)
     pred, mse = model.predict(meas.axes_rad, return_mse=True)
-    after = before - pred
+    after = model.measured_frame_residuals(meas.axes_rad, meas.xyz_mm, pred)
+    geometry = None
+    if model.geometry is not None:
+        geometry = norm_stats(model.measured_frame_residuals(meas.axes_rad, meas.xyz_mm,
+                                                             model.geometric_error(meas.axes_rad)))
     out = model.region.outside(meas.axes_rad, margin=margin)
     rows_out = np.flatnonzero(out.any(axis=1))
     outside = {"count": int(rows_out.size), "margin": margin,
@@ -192,9 +230,10 @@ def validate(model: ErrorModel, robot: RobotModel, meas: Measurements, *, model_
         n=len(meas), uncompensated=norm_stats(before), compensated=norm_stats(after),
         axes_before=axis_stats(before), axes_after=axis_stats(after), before_mm=before, after_mm=after,
         predicted_mse_mm2=np.asarray(mse).sum(axis=1), outside=outside, n_training_points=int(seen.sum()),
-        fit_stats={k: model.stats.get(k) for k in ("corr", "regr", "nugget", "cv", "cv_mm", "n_points", "measurements")
+        fit_stats={k: model.stats.get(k) for k in ("kind", "corr", "regr", "nugget", "cv", "cv_mm", "geometry_mm",
+                                                   "geometry", "n_points", "measurements")
                    if k in model.stats},
-        warnings=warnings,
+        warnings=warnings, kind=model.kind, description=model.describe(), geometry=geometry,
     )
 
 
@@ -208,7 +247,8 @@ def training_points(model: ErrorModel, axes_rad: np.ndarray, tol_rad: float = 1e
 
 
 def training_data(model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
-    """The axis values (rad) and errors (mm) the model file was fitted on (kept in its kriging state)."""
+    """The axis values (rad) and errors (mm) the model file's kriging was fitted on (kept in its
+    kriging state): measured − nominal, or for a hybrid model what its geometry left."""
     k = model.kriging
     X = k.S_ * k.X_std_ + k.X_mean_
     Y = k.Y_ * k.Y_std_ + k.Y_mean_
@@ -225,7 +265,7 @@ def compare_models(result: ValidationResult, model: ErrorModel, meas: Measuremen
     params = model.kriging.get_params()
     params.pop("theta", None)
     params.pop("corr", None)
-    before = result.before_mm
+    geo = model.geometric_error(meas.axes_rad)
     out = {}
     for c in (CORRELATIONS if corrs is None else corrs):
         t0 = time.perf_counter()
@@ -237,7 +277,8 @@ def compare_models(result: ValidationResult, model: ErrorModel, meas: Measuremen
             except (ValueError, np.linalg.LinAlgError) as exc:
                 out[c] = {"error": str(exc)}
                 continue
-        after = before - np.asarray(krig.predict(meas.axes_rad)).reshape(-1, 3)
+        pred = geo + np.asarray(krig.predict(meas.axes_rad)).reshape(-1, 3)
+        after = model.measured_frame_residuals(meas.axes_rad, meas.xyz_mm, pred)
         out[c] = {**norm_stats(after), "fit_s": None if krig is model.kriging else time.perf_counter() - t0,
                   "from_file": krig is model.kriging, "error": None}
         if log:
