@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import click
+import numpy as np
 
 from kinematics.effect_fit import FAMILIES
+from kinematics.frames import format_frame, matrix_to_frame
 from kriging import CORRELATIONS
 from postproc.errors import InputError
 from postproc.measurements import read_measurements
@@ -36,7 +38,8 @@ def command(train, heldout, robot, tool, payload, effects, corrs, report_dir, as
     thermal drift (time, temp) jointly with the geometry by an information criterion and
     cross-validated gain; names the cause and its size; and measures on HELDOUT.csv the
     paper's kriging, the calibrated geometry and the extended model (geometry + effect +
-    kriging of the rest). Points in the robot base frame, rows in run order.
+    kriging of the rest). Points in the robot base frame, rows in run order; a --robot
+    written by 'postproc calibrate --estimate-base' maps them into it with its [base].
     """
     from postproc.study.diagnose import diagnose
 
@@ -49,6 +52,7 @@ def command(train, heldout, robot, tool, payload, effects, corrs, report_dir, as
     tr = read_measurements(train, robot=model)
     ho = read_measurements(heldout, robot=model)
     log = None if as_json else (lambda msg: click.echo(msg, err=True))
+    tr, ho = _in_robot_base(model, tr, ho, log)
     res = diagnose(model, tr, ho, tool=tool_m, payload_kg=payload, effects=eff, corrs=cor, log=log)
     if report_dir:
         from postproc.study.diagnose_report import write_report
@@ -60,6 +64,17 @@ def command(train, heldout, robot, tool, payload, effects, corrs, report_dir, as
         echo_json(res.to_json())
         return
     click.echo(summary_text(res))
+
+
+def _in_robot_base(model, tr, ho, log):
+    """Points mapped into the robot base frame by the [base] of a calibrated description
+    (postproc calibrate --estimate-base -o CAL.toml; a plain description leaves them)."""
+    from postproc.geometry import in_robot_base
+
+    if log and not np.array_equal(model.base, np.eye(4)):
+        log(f"points mapped into the robot base frame by the [base] of {model.source}: "
+            f"{format_frame(matrix_to_frame(model.base), digits=4)}")
+    return in_robot_base(tr, model), in_robot_base(ho, model)
 
 
 def summary_text(res) -> str:

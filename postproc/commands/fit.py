@@ -163,14 +163,17 @@ def command(measurements, robot, tool, calibrate_first, estimate_base, fix_tool,
       postproc fit train.csv --robot kr500-3 --tool "X 0,Y 0,Z 350,A 0,B -90,C 0" --calibrate -o model.npz
     """
     log = None if as_json else (lambda msg: click.echo(msg, err=True))
-    model_robot, geometry_desc = _robots(robot, geometry_path, calibrate_first, estimate_base, fix_tool)
-    tool_m, tool_from = _fit_tool(model_robot, tool, geometry_desc)
+    model_robot, geometry = _robots(robot, geometry_path, calibrate_first, estimate_base, fix_tool)
+    tool_m, tool_from = _fit_tool(model_robot, tool, geometry)
     meas = read_measurements(measurements, robot=model_robot)
     out = Path(output)
     if log:
         log(f"tool: {format_frame(matrix_to_frame(tool_m), digits=4)} ({tool_from})")
-    geometry = _fit_geometry(model_robot, geometry_desc, meas, tool_m, calibrate_first=calibrate_first,
-                             estimate_base=estimate_base, fix_tool=fix_tool, log=log)
+        if geometry is not None:
+            log(f"geometry: {geometry.actual_source} (from {geometry.source})")
+    if calibrate_first:
+        geometry = _calibrated_geometry(model_robot, meas, tool_m, estimate_base=estimate_base, fix_tool=fix_tool,
+                                        log=log)
     model, table = fit_error_model(
         model_robot, meas, tool_m, corr=corr, regr=regr, nugget=parse_nugget(nugget_text), cv=parse_cv(cv_text), log=log,
         payload_kg=payload_kg, geometry=geometry,
@@ -201,7 +204,8 @@ def command(measurements, robot, tool, calibrate_first, estimate_base, fix_tool,
 
 def _robots(robot: str | None, geometry_path: str | None, calibrate_first: bool, estimate_base: bool,
             fix_tool: bool):
-    """The robot the model is for and the description holding a calibrated geometry (or None)."""
+    """The robot the model is for and the calibrated geometry of --geometry or of a calibrated
+    --robot (None: kriging alone, or --calibrate)."""
     if geometry_path and calibrate_first:
         raise InputError("--geometry and --calibrate exclude each other: take a calibrated geometry, or calibrate now")
     if (estimate_base or fix_tool) and not calibrate_first:
@@ -212,14 +216,14 @@ def _robots(robot: str | None, geometry_path: str | None, calibrate_first: bool,
     model_robot = get_robot(robot) if robot is not None else desc
     if desc is None and model_robot.actual_calibrated and not calibrate_first:
         desc = model_robot      # a description calibrate wrote: its geometry is the one to use
-    return model_robot, desc
+    return model_robot, None if desc is None else geometry_from_description(desc, model_robot)
 
 
-def _fit_tool(robot, tool: str | None, geometry_desc):
+def _fit_tool(robot, tool: str | None, geometry):
     """The tool the points were measured with, and where it came from (said to the user)."""
     if tool is not None:
         return tool_matrix(robot, tool), "--tool"
-    for desc in (robot, geometry_desc):
+    for desc in (robot, geometry):
         if desc is not None and not np.array_equal(desc.tool, np.eye(4)):
             calibrated = " (a calibrated tool)" if desc.actual_calibrated else ""
             return np.array(desc.tool), (f"the [tool] of {desc.source or desc.name}{calibrated}; give --tool with "
@@ -227,25 +231,16 @@ def _fit_tool(robot, tool: str | None, geometry_desc):
     return np.eye(4), "no --tool and no [tool] in the description: the points are taken as measured at the flange"
 
 
-def _fit_geometry(robot, geometry_desc, meas, tool, *, calibrate_first: bool, estimate_base: bool, fix_tool: bool,
-                  log=None):
-    """The hybrid model's calibrated geometry: calibrated now (--calibrate), taken from a
-    description (--geometry, or a calibrated --robot), or None (kriging alone)."""
-    if calibrate_first:
-        what = "D-H table" + ("" if fix_tool else ", tool") + (", base" if estimate_base else "")
-        if log:
-            log(f"calibrating the geometry ({what}) on {len(meas)} points ...")
-        geometry, res = calibrate_geometry(robot, meas, tool, estimate_base=estimate_base, estimate_tool=not fix_tool,
-                                           how="postproc fit --calibrate")
-        if log:
-            log(f"  {res.rank} parameters fitted, fixed as not identifiable: {', '.join(res.fixed) or 'none'}"
-                + ("" if res.success else f"; the fit did not converge ({res.message})"))
-        return geometry
-    if geometry_desc is None:
-        return None
-    geometry = geometry_from_description(geometry_desc, robot)
+def _calibrated_geometry(robot, meas, tool, *, estimate_base: bool, fix_tool: bool, log=None):
+    """The hybrid model's geometry calibrated on the training points (--calibrate)."""
+    what = "D-H table" + ("" if fix_tool else ", tool") + (", base" if estimate_base else "")
     if log:
-        log(f"geometry: {geometry.actual_source} (from {geometry_desc.source})")
+        log(f"calibrating the geometry ({what}) on {len(meas)} points ...")
+    geometry, res = calibrate_geometry(robot, meas, tool, estimate_base=estimate_base, estimate_tool=not fix_tool,
+                                       how="postproc fit --calibrate")
+    if log:
+        log(f"  {res.rank} parameters fitted, fixed as not identifiable: {', '.join(res.fixed) or 'none'}"
+            + ("" if res.success else f"; the fit did not converge ({res.message})"))
     return geometry
 
 
