@@ -150,8 +150,9 @@ class ValidationResult:
         if self.comparison:
             rows = [("none", self.uncompensated)] + [
                 (c + (" *" if c == self.corr else ""), st) for c, st in self.comparison.items()]
+            what = "training data" if self.kind == "kriging" else "training residuals of its calibrated geometry"
             lines += ["", stats_table(rows, extra=[("fit_s", "fit s", ".2f")], title=(
-                "all correlation models refitted on the model's training data (same trend and nugget), "
+                f"all correlation models refitted on the model's {what} (same trend and nugget), "
                 "on the held-out points, mm (* = the model file's)"))]
         lines += ["", "per direction, mm:",
                   f"{'':<5}{'before mean':>13}{'std':>9}{'max|e|':>9}{'after mean':>13}{'std':>9}{'max|e|':>9}"]

@@ -255,3 +255,31 @@ def test_calibrate_help_says_when_the_base_must_be_estimated():
     text = " ".join(r.stdout.split())
     assert "When the base must be estimated" in text
     assert "tracker coordinates" in text and "hand-eye" in text
+
+
+def test_diagnose_takes_the_base_of_calibrates_toml(cell, tmp_path):
+    """Points in a frame 3.9 mm and 0.25 deg from the robot base: diagnose --robot CAL.toml maps
+    them with the calibrated base, so its calibrated geometry is calibrate's (same held-out
+    residual); with the plain description the D-H table cannot take up the base."""
+    rng = np.random.default_rng(7)
+    placement = frame_to_matrix([3.0, -2.0, 1.5, 0.1, -0.2, 0.15])
+    train, _ = cell_points(cell["robot"], 80, rng, placement=placement)
+    held, _ = cell_points(cell["robot"], 40, rng, placement=placement)
+    write_measurements(tmp_path / "tr.csv", train)
+    write_measurements(tmp_path / "ho.csv", held)
+    cal = tmp_path / "cal.toml"
+    cdoc, _ = run_json("calibrate", tmp_path / "tr.csv", "--robot", "kr500-3", "--tool", TOOL, "--estimate-base",
+                       "--heldout", tmp_path / "ho.csv", "-o", cal)
+    geometric = {}
+    for name, robot in (("cal", cal), ("plain", "kr500-3")):
+        doc, _ = run_json("diagnose", tmp_path / "tr.csv", "--heldout", tmp_path / "ho.csv", "--robot", robot,
+                          "--tool", TOOL, "--effects", "backlash", "--corr", "gauss")
+        geometric[name] = doc["heldout"]["geometric"]["mean_mm"]
+    # the same least-squares problem (base fixed at calibrate's, θ1/d1 free instead): the same optimum
+    assert geometric["cal"] == pytest.approx(cdoc["heldout"]["mean_mm"], rel=1e-4)
+    assert geometric["cal"] < 1.3 * NOISE_MEAN
+    # measured 1.69 mm: the base's tilt is not a D-H error
+    assert geometric["plain"] > 10 * geometric["cal"]
+    r = run("diagnose", tmp_path / "tr.csv", "--heldout", tmp_path / "ho.csv", "--robot", cal, "--tool", TOOL,
+            "--effects", "backlash", "--corr", "gauss")
+    assert r.exit_code == 0 and f"points mapped into the robot base frame by the [base] of {cal}" in r.stderr
