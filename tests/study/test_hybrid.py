@@ -162,16 +162,23 @@ def test_model_file_round_trip_with_geometry_base_and_tool(cell, tmp_path):
     assert doc["tool_from"] == "--tool"
 
 
-def test_calibrate_toml_taken_by_fit_geometry(cell, tmp_path):
-    rng = np.random.default_rng(6)
-    placement = frame_to_matrix([-1.0, 0.7, 2.2, -0.03, 0.02, 0.05])
+def placed_and_calibrated(cell, tmp_path, seed, placement_frame, n_held):
+    """80 training and ``n_held`` held-out points (tr.csv, ho.csv) in a frame placed at
+    ``placement_frame`` from the robot base, and ``calibrate --estimate-base`` on them."""
+    rng = np.random.default_rng(seed)
+    placement = frame_to_matrix(placement_frame)
     train, _ = cell_points(cell["robot"], 80, rng, placement=placement)
-    held, _ = cell_points(cell["robot"], 100, rng, placement=placement)
+    held, _ = cell_points(cell["robot"], n_held, rng, placement=placement)
     write_measurements(tmp_path / "tr.csv", train)
     write_measurements(tmp_path / "ho.csv", held)
     cal = tmp_path / "cal.toml"
     cdoc, _ = run_json("calibrate", tmp_path / "tr.csv", "--robot", "kr500-3", "--tool", TOOL, "--estimate-base",
                        "--heldout", tmp_path / "ho.csv", "-o", cal)
+    return cal, cdoc
+
+
+def test_calibrate_toml_taken_by_fit_geometry(cell, tmp_path):
+    cal, cdoc = placed_and_calibrated(cell, tmp_path, 6, [-1.0, 0.7, 2.2, -0.03, 0.02, 0.05], n_held=100)
     desc = load_robot(cal)
     assert desc.actual_calibrated and not np.array_equal(desc.base, np.eye(4))
     np.testing.assert_allclose(matrix_to_frame(desc.base), [cdoc["base"][k] for k in "xyzabc"], atol=1e-8)
@@ -261,15 +268,7 @@ def test_diagnose_takes_the_base_of_calibrates_toml(cell, tmp_path):
     """Points in a frame 3.9 mm and 0.25 deg from the robot base: diagnose --robot CAL.toml maps
     them with the calibrated base, so its calibrated geometry is calibrate's (same held-out
     residual); with the plain description the D-H table cannot take up the base."""
-    rng = np.random.default_rng(7)
-    placement = frame_to_matrix([3.0, -2.0, 1.5, 0.1, -0.2, 0.15])
-    train, _ = cell_points(cell["robot"], 80, rng, placement=placement)
-    held, _ = cell_points(cell["robot"], 40, rng, placement=placement)
-    write_measurements(tmp_path / "tr.csv", train)
-    write_measurements(tmp_path / "ho.csv", held)
-    cal = tmp_path / "cal.toml"
-    cdoc, _ = run_json("calibrate", tmp_path / "tr.csv", "--robot", "kr500-3", "--tool", TOOL, "--estimate-base",
-                       "--heldout", tmp_path / "ho.csv", "-o", cal)
+    cal, cdoc = placed_and_calibrated(cell, tmp_path, 7, [3.0, -2.0, 1.5, 0.1, -0.2, 0.15], n_held=40)
     geometric = {}
     for name, robot in (("cal", cal), ("plain", "kr500-3")):
         doc, _ = run_json("diagnose", tmp_path / "tr.csv", "--heldout", tmp_path / "ho.csv", "--robot", robot,
