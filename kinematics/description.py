@@ -158,7 +158,8 @@ def loads_robot(text: str, *, source: str = "<string>", default_name: str = "rob
     # the robot base in the frame the measurements are given in (postproc calibrate --estimate-base)
     base = _frame(data, "base", where)
     actual_info = data.get("actual", {})
-    calibrated = actual_info.get("calibrated", False)
+    # descriptions postproc calibrate wrote before the flag existed say so in their source
+    calibrated = actual_info.get("calibrated", str(actual_info.get("source", "")).startswith("postproc calibrate "))
     if not isinstance(calibrated, bool):
         raise RobotDescriptionError(f"{where} [actual].calibrated: expected true or false, got {calibrated!r}")
     payload = data.get("payload", {})

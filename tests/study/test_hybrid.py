@@ -282,3 +282,20 @@ def test_diagnose_takes_the_base_of_calibrates_toml(cell, tmp_path):
     r = run("diagnose", tmp_path / "tr.csv", "--heldout", tmp_path / "ho.csv", "--robot", cal, "--tool", TOOL,
             "--effects", "backlash", "--corr", "gauss")
     assert r.exit_code == 0 and f"points mapped into the robot base frame by the [base] of {cal}" in r.stderr
+
+
+def test_a_description_calibrate_wrote_before_the_flag_is_a_calibration(cell, tmp_path):
+    """Descriptions from earlier versions of calibrate have no 'calibrated = true', only their
+    source: fit --robot takes their geometry too; another [actual] table (the KR 500-3's
+    reference) stays out of a plain fit."""
+    cal = tmp_path / "cal.toml"
+    assert run("calibrate", cell["train"], "--robot", "kr500-3", "--tool", TOOL, "-o", cal).exit_code == 0
+    old = tmp_path / "old.toml"
+    old.write_text("".join(line for line in cal.read_text().splitlines(keepends=True)
+                           if not line.startswith("calibrated = ")))
+    assert load_robot(old).actual_calibrated and not load_robot("kr500-3").actual_calibrated
+    doc, _ = run_json("fit", cell["train"], "--robot", old, "--tool", TOOL, "--corr", "gauss", "-o", tmp_path / "m.npz")
+    assert doc["kind"] == "hybrid"
+    doc, _ = run_json("fit", cell["train"], "--robot", "kr500-3", "--tool", TOOL, "--corr", "gauss",
+                      "-o", tmp_path / "k.npz")
+    assert doc["kind"] == "kriging"
