@@ -31,8 +31,8 @@ from kinematics.robot import RobotModel
 
 from .errors import InputError
 
-__all__ = ["ErrorModel", "FORMAT", "nominal_errors", "geometry_positions", "kriged_errors", "points_in_base", "robot_fingerprint",
-           "TrainingRegion"]
+__all__ = ["ErrorModel", "FORMAT", "nominal_errors", "geometry_positions", "kriged_errors", "points_in_base",
+           "robot_fingerprint", "TrainingRegion"]
 
 FORMAT = "postproc-error-model"
 #: 2: the calibrated geometry (hybrid model); 1: kriging alone (still read).
