@@ -30,6 +30,7 @@ numerical rank it is checked against.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -235,6 +236,21 @@ def _left_jacobian(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (1 - np.cos(th)) / th ** 2 * k + (th - np.sin(th)) / th ** 3 * (k @ k)
 
 
+def _one_blas_thread(func):
+    """Run ``func`` with BLAS/LAPACK on one thread. Calibration's linear algebra is small
+    (3N × p, p ≤ 36) and multi-threaded OpenBLAS spends more time synchronising than
+    computing there: on a loaded 2-core machine one 3,000 × 36 QR took 0.2-0.5 s, 10 ms on
+    one thread."""
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return func(*args, **kwargs)
+    return wrapper
+
+
+@_one_blas_thread
 def calibrate(
     robot: RobotModel,
     axes_rad: np.ndarray,
@@ -407,7 +423,9 @@ def calibrate(
                                f"{len(names)} identifiable parameters: measure more points")
     notes = []
     if len(cand):
-        _, rr, _ = qr(js, mode="economic", pivoting=True)
+        # pivoted QR of the R factor: the same pivots and |diag(R)| as of the tall Jacobian
+        # itself, without a column-pivoting pass over 3N rows (slow in multi-threaded LAPACK)
+        _, rr, _ = qr(np.linalg.qr(js, mode="r"), mode="economic", pivoting=True)
         dr = np.abs(np.diag(rr))
         rank_qr = int(np.sum(dr > tol * dr[0])) if len(dr) else 0
         if rank_qr != len(names):
@@ -433,9 +451,10 @@ def calibrate(
     sigma = float(np.sqrt(np.sum(resid ** 2) / dof))
     if names:
         jsc = jj * sk
-        sv = np.linalg.svd(jsc, compute_uv=False)
+        rj = np.linalg.qr(jsc, mode="r")       # jsc = Q·rj: same singular values and normal matrix
+        sv = np.linalg.svd(rj, compute_uv=False)
         condition = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
-        cov = sigma ** 2 * np.linalg.pinv(jsc.T @ jsc)
+        cov = sigma ** 2 * np.linalg.pinv(rj.T @ rj)
         std = np.sqrt(np.clip(np.diag(cov), 0, None)) * sk
     else:
         condition, std = 1.0, np.zeros(0)
