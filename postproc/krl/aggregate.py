@@ -313,12 +313,8 @@ def _slow(line: str, start: int, file: str = "<krl>", lineno: int = 1):
         i = s.end()
 
 
-_ZEROS = {z: z for z in ("0", "0.0", "0.00", "0.000", "0.0000", "0.00000", "0.000000", "1", "-1", "2", "6")}
-
-
-def _short(v: str) -> str:
-    """The one string of a common value ('0.0' is most of E1..E6), else ``v``."""
-    return _ZEROS.get(v, v)
+#: The field names of numeric aggregates (a program has a few layouts) as shared strings.
+_NAMES: dict = {}
 
 
 def parse_aggregate(line: str, start: int, file: str = "<krl>", lineno: int = 1) -> Aggregate:
@@ -337,9 +333,13 @@ def parse_aggregate(line: str, start: int, file: str = "<krl>", lineno: int = 1)
         toks = seg.replace(",", " ").split()      # name, value, name, value ... (as matched)
         if seg.upper() != seg:
             toks[::2] = [n.upper() for n in toks[::2]]
-        # field names (and values such as '0.0') repeat in every point of a program: one string
-        # each instead of one per aggregate (a program's aggregates are most of its memory)
-        texts = dict(zip(map(_intern, toks[::2]), map(_short, toks[1::2])))
+        # the field names repeat in every point of a program: the strings of the previous
+        # aggregate with the same names serve (a program's aggregates are most of its memory)
+        names = tuple(toks[::2])
+        shared = _NAMES.get(names)
+        if shared is None:
+            shared = _NAMES[names] = tuple(map(_intern, names)) if len(_NAMES) < 256 else names
+        texts = dict(zip(shared, toks[1::2]))
         if 2 * len(texts) == len(toks):
             return Aggregate(prefix, texts, start, m.end(), line, None, (file, lineno), True)
     m = _FLAT_OK.match(line, start)

@@ -294,7 +294,9 @@ class CallsStage:
         return (self.unit, self.params, self.loopvars, self.routine_name)
 
     def _restore(self, ctx) -> None:
-        self.unit, self.params, self.loopvars, self.routine_name = ctx
+        unit, self.params, self.loopvars, self.routine_name = ctx
+        if unit is not self.unit:
+            self._set_unit(unit)
 
     def _calls(self, st: Stmt) -> list[Call]:
         got = self.calls_cache.get(id(st))
@@ -433,7 +435,8 @@ class CallsStage:
         caller's context (module, parameters, FOR variables, start point) is kept."""
         saved = (self._context(), self.prev)
         self.active.append((id(unit), r.name.upper()))
-        self.unit, self.params, self.loopvars, self.routine_name = unit, params, {}, r.name.upper()
+        self._set_unit(unit)
+        self.params, self.loopvars, self.routine_name = params, {}, r.name.upper()
         try:
             return self.run(r.body, state, False)
         finally:

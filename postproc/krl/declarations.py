@@ -94,10 +94,12 @@ class DeclarationsStage:
     the resolver: ``self.unit`` is the module being walked)."""
 
     unit: Unit
+    src: Document
+    dat: Document | None
 
     def _init_declarations(self, main: Unit, gdats, config, machine) -> None:
         self.main = main
-        self.unit = main
+        self._set_unit(main)
         self.gdats: list[Document] = list(gdats)
         self.config, self.machine = config, machine
         self.lit_cache: dict = {}
@@ -113,13 +115,10 @@ class DeclarationsStage:
             return f"line {st.line}"
         return f"{os.path.basename(self.unit.src.name)}:{st.line}"
 
-    @property
-    def src(self) -> Document:
-        return self.unit.src
-
-    @property
-    def dat(self) -> Document | None:
-        return self.unit.dat
+    def _set_unit(self, unit: Unit) -> None:
+        """Walk in ``unit``: ``self.src``/``self.dat`` are its documents (plain attributes: read
+        for every statement)."""
+        self.unit, self.src, self.dat = unit, unit.src, unit.dat
 
     # ------------------------------------------------------------ run-time writes
     def _add_unit(self, unit: Unit) -> None:
@@ -203,6 +202,8 @@ class DeclarationsStage:
 
         Variables of a module (``where`` 'dat', 'src', 'lib') are written only by that module;
         global ones by any."""
+        if name not in self.mods:
+            return None
         mods = self._mods_of(name, self.unit if where in ("dat", "src", "lib") else None)
         for m in mods:
             if m.idx is None or idx_key is None or m.idx == idx_key or not re.fullmatch(r"[\d,]+", m.idx):

@@ -258,7 +258,9 @@ class FramesStage:
         vm = VAR.match(text)
         if vm and vm.group(2) is None:
             fd = self._fdat(vm.group(1))
-            return state._replace(fdat=Fdat.unknown(fd) if isinstance(fd, str) else fd)
+            if isinstance(fd, str):
+                fd = Fdat.unknown(fd)
+            return State(state.tool, state.base, fd, state.ipo, state.corr, state.hazard)    # the inline-form line
         if text.startswith("{"):      # a partial aggregate writes only the fields it names
             agg = parse_aggregate(self.src.original_line(st.li), ref.start, self.src.name, st.line)
             fd = state.fdat

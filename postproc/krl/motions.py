@@ -58,6 +58,7 @@ class MotionsStage:
 
     # ------------------------------------------------------------------ motions
     def motion(self, st: Stmt, state: State, record: bool) -> State:
+        """A motion statement: its targets (when ``record``), and the frames after it."""
         kw = st.kw
         code = st.code
         pos = st.col0 + len(kw)
@@ -74,12 +75,9 @@ class MotionsStage:
                     approx = _intern(ma.group().strip())
                 inner = self.with_clause(st, state, len(kw), ma.start() if ma else None)
                 end = mw.start()
-        if record:
-            self._record_motion(st, code[:end], pos, inner, approx)
-        return self.after_with(state, inner, st) if inner is not state else state
-
-    def _record_motion(self, st: Stmt, body: str, pos: int, state: State, approx: str | None) -> None:
-        kw = st.kw
+        if not record:
+            return self.after_with(state, inner, st) if inner is not state else state
+        body = code[:end]
         if approx is None and ("_" in body[pos:] or "#" in body):
             close = body.rfind("}")
             # after a literal aggregate the clause can only follow its brace (no scan needed)
@@ -108,9 +106,10 @@ class MotionsStage:
         for (off, text), role in zip(ops, roles):
             stripped = text.strip()
             lead = text.find(stripped[:1]) if stripped else 0
-            last = self.operand(st, stripped, off + lead, role, state, approx, prev)
+            last = self.operand(st, stripped, off + lead, role, inner, approx, prev)
         if last is not None:
             self.prev = last
+        return self.after_with(state, inner, st) if inner is not state else state
 
     def _new(self, **kw) -> int:
         idx = len(self.targets)
@@ -127,6 +126,7 @@ class MotionsStage:
 
     # ----------------------------------------------------------------- operands
     def operand(self, st, text, off, role, state, approx, prev) -> int:
+        """One target of a motion: a literal, a variable of the data lists, or why neither."""
         rel = "relative motion" if role.split("-")[0].endswith("_REL") else None
         composed = ":" in text and len(split_top(text, ":")) > 1
         if text.startswith("{") and not composed:
@@ -136,36 +136,26 @@ class MotionsStage:
             lit = Lit(self.src, f"inline@{st.line}:{off + 1}", f"{self.src.name}:inline@{st.line}:{off + 1}",
                       agg.position_kind(), agg, st.li, "src")
             return self.use(lit, st, role, state, approx, prev, rel)
-        args = (st, text, off, role, state, approx, prev)
-        if composed:
-            return self._computed(*args, "target composed with the ':' operator at run time")
-        vm = VAR.match(text)
-        if not vm:
-            return self._computed(*args, "target computed at run time")
+        vm = None if composed else VAR.match(text)
+        if vm is None or text[0] == "$":
+            why = self._not_a_variable(text, vm, composed)
+            if why is not None:
+                return self._computed(st, text, off, role, state, approx, prev, why)
         name, idx = vm.group(1), vm.group(2)
         up = name.upper()
-        if up in _CONSTANTS:
-            return self._computed(*args, f"{name} is a constant (no literal to rewrite)")
-        if up.startswith("$"):
-            return self._computed(*args, f"system variable {name} (run time)")
         key_idx = None
         if idx is not None:
             parts = idx.split(",")
             vals = [self._int_of(p) if p.strip() else None for p in parts]
             if any(v is None and p.strip() for v, p in zip(vals, parts)):
                 self.dyn_index.setdefault(up, st.line)
-                return self._computed(*args, f"index [{idx.strip()}] not known statically")
+                return self._computed(st, text, off, role, state, approx, prev,
+                                      f"index [{idx.strip()}] not known statically")
             key_idx = ",".join("" if v is None else str(v) for v in vals)
         disp = name if key_idx is None else f"{name}[{key_idx}]"
-        return self._named_target(st, up, disp, key_idx, args, rel)
-
-    def _named_target(self, st, up, disp, key_idx, args, rel) -> int:
-        _, _, off, role, state, approx, prev = args
-        if up in self.params:
-            return self._computed(st, disp, off, role, state, approx, prev,
-                                  f"{disp} is a parameter of {self.routine_name} (the caller's value)")
-        if up in self.src.data:      # declared in the .src: literal only through a single top-level assignment
-            lit = self._src_literal(up, disp, key_idx, st)
+        if up in self.src.data or (self.params and up in self.params):
+            lit = (f"{disp} is a parameter of {self.routine_name} (the caller's value)" if up in self.params
+                   else self._src_literal(up, disp, key_idx, st))       # a literal only through one assignment
             if isinstance(lit, str):
                 return self._computed(st, disp, off, role, state, approx, prev, lit)
             return self.use(lit, st, role, state, approx, prev, rel)
@@ -175,17 +165,30 @@ class MotionsStage:
         ref = ent.value if key_idx is None else ent.elements.get(key_idx)
         if key_idx is None and disp == ent.name:
             disp = ent.name         # the declaration's string, not a copy per motion
-        if ref is None:
-            return self._computed(st, disp, off, role, state, approx, prev, f"{disp} has no literal value in {doc.name}")
-        lit = self._literal(doc, ref, disp, f"{doc.name}:{disp}", ent.type, where)
+        lit = None if ref is None else self._literal(doc, ref, disp, f"{doc.name}:{disp}", ent.type, where)
         if lit is None:
-            return self._computed(st, disp, off, role, state, approx, prev, f"{disp} is not a literal aggregate")
+            why = f"{disp} has no literal value in {doc.name}" if ref is None else f"{disp} is not a literal aggregate"
+            return self._computed(st, disp, off, role, state, approx, prev, why)
         why = rel
         if why is None and where in ("config", "machine"):
             why = f"declared in {doc.name} (system data is not rewritten)"
         if why is None:
             why = self._mod_reason(up, key_idx, where)
         return self.use(lit, st, role, state, approx, prev, why)
+
+    @staticmethod
+    def _not_a_variable(text, vm, composed) -> str | None:
+        """Why a motion operand is no variable whose literal could be rewritten, or None."""
+        if composed:
+            return "target composed with the ':' operator at run time"
+        if not vm:
+            return "target computed at run time"
+        name = vm.group(1)
+        if name.upper() in _CONSTANTS:
+            return f"{name} is a constant (no literal to rewrite)"
+        if name.startswith("$"):
+            return f"system variable {name} (run time)"
+        return None
 
     def _lists(self) -> str:
         """The data lists a name was looked up in (for 'not declared in ...')."""
@@ -214,8 +217,9 @@ class MotionsStage:
             # the usual case in one test: every field a number, both frames known
             if not (agg.all_decimal and kind is not None and fields.keys() >= (_POS_SET if cart else _AXIS_SET)):
                 reason = self._literal_reason(lit)
-            if reason is None and (state.hazard or state.ipo[0] != "#BASE" or state.tool.reason is not None
-                                   or state.tool.matrix is None or (cart and not state.base.known)):
+            tool, base = state.tool, state.base
+            if reason is None and (state.hazard or state.ipo[0] != "#BASE" or tool.reason is not None
+                                   or tool.matrix is None or (cart and (base.reason is not None or base.matrix is None))):
                 reason = self._frame_reason(kind, state)
         if agg.all_decimal:
             s, t = fields.get("S"), fields.get("T")
