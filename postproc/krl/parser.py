@@ -357,6 +357,13 @@ class _Parser:
         self.err(li, col0, "expected a declaration in the data list")
 
     def body_statement(self, li, code, kw, col0, pos, is_global):
+        if kw in MOTIONS:        # most lines of an offline-generated program: no other test needed
+            st = Stmt("motion", kw, li, col0, code)
+            body = self.stack[-1][2]
+            if body is None:
+                self.err(li, col0, "expected CASE or DEFAULT after SWITCH")
+            body.append(st)
+            return st
         if kw in _OPEN:
             return self.open_block(li, code, kw, col0, pos)
         if kw in ("ELSE", "CASE", "DEFAULT"):
