@@ -3,7 +3,10 @@ on 2 cores), against its peers in the same run:
 
 * ``calibrate -o CAL.toml`` then ``fit --geometry CAL.toml``: the same model in two commands;
 * ``fit``: kriging alone (the paper's model), the same correlation choice;
-* the calibration stage alone (in-process, no start-up), to show what ``--calibrate`` adds.
+* the calibration stage alone (in-process, warm, no start-up), to show what ``--calibrate`` adds.
+
+The kriging fit (the correlation-model selection with ``--corr auto``) is the bulk of every
+row; the calibration adds a fraction of a second. The machine is shared: read the ratios.
 
 Each command runs as a user runs it (a fresh process: start-up, reading, fitting, writing).
 The points: 1,000 of the bundled real UR10 Series C training points, drawn with
@@ -60,6 +63,7 @@ def main(n: int = 1000, corr: str = "auto") -> None:
         common = ("--robot", "ur10", "--tool", TOOL, "--corr", corr)
         rows = []
 
+        calibrate_geometry(robot, train.subset(idx[:50]), tool_matrix(robot, TOOL))    # imports, warm-up
         t0 = time.perf_counter()
         calibrate_geometry(robot, train.subset(idx), tool_matrix(robot, TOOL))
         rows.append(("calibration stage alone (in-process)", time.perf_counter() - t0, None, None))
