@@ -167,13 +167,22 @@ class FramesStage:
         typ = cfg.data.get(tname)
         tref = None if typ is None else typ.elements.get(str(n))
         ttext = None if tref is None else cfg.value_text(tref).strip().upper()
-        if ref is None or ttext == "#NONE":
-            extra = f" ({tname}[{n}]=#NONE)" if ttext == "#NONE" else ""
-            return FrameRef(label, None, f"{label} not defined in {cfg.name}{extra}")
+        if ref is None:
+            return FrameRef(label, None, f"{label} not defined in {cfg.name}")
         if ttext == "#TCP":
             return FrameRef(label, None, f"{label} is an external TCP ({tname}[{n}]=#TCP)")
         fr = self._frame_of_value(cfg, ref, label)
-        return FrameRef(label, fr.matrix) if fr.reason is None else fr
+        if fr.reason is not None:
+            return fr
+        if ttext == "#NONE":
+            # BAS reads TOOL_DATA/BASE_DATA whatever the type says (only #TCP changes what it
+            # does), and real cells often leave bases in use at #NONE: a set frame is the one
+            # the robot runs with, said in the report; an all-zero one was never defined
+            if np.allclose(fr.matrix, np.eye(4), rtol=0.0, atol=1e-12):
+                return FrameRef(label, None, f"{label} not defined in {cfg.name} ({tname}[{n}]=#NONE)")
+            return FrameRef(label, fr.matrix, caveat=f"{tname}[{n}]=#NONE in {cfg.name}, but {label} is set: "
+                            "compensated with it, as BAS uses it")
+        return FrameRef(label, fr.matrix)
 
     def _bas_tool(self, n: int, state: State) -> FrameRef:
         """The tool BAS's TOOL(n) sets."""

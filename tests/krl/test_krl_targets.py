@@ -267,3 +267,18 @@ def test_target_fields_in_the_order_the_resolver_builds_them():
         "index", "name", "file", "line", "col", "motion", "motion_file", "motion_line", "kind", "_values", "status",
         "turn", "tool", "base", "tool_matrix", "base_matrix", "robroot_matrix", "compensable", "reason", "prev",
         "decl", "approx", "routine", "doc", "_agg", "_li"]
+
+
+def test_frame_set_but_typed_none_is_used_with_a_warning():
+    # real $config.dat files leave bases in use at BASE_TYPE #NONE; BAS reads BASE_DATA anyway
+    cfg_text = (SAMPLES / "$config.dat").read_bytes().replace(b"BASE_TYPE[3]=#BASE", b"BASE_TYPE[3]=#NONE")
+    cfg = krl.parse(cfg_text, "$config.dat")
+    src = krl.parse(b"DEF p( )\nBAS(#TOOL,1)\nBAS(#BASE,3)\nLIN XP1\nBAS(#TOOL,3)\nLIN XP2\nEND\n", "p.src")
+    dat = krl.parse(b"DEFDAT p\nDECL E6POS XP1={X 1,Y 2,Z 3,A 0,B 90,C 0}\nDECL E6POS XP2={X 1,Y 2,Z 3,A 0,B 90,C 0}\n"
+                    b"ENDDAT\n", "p.dat")
+    ts = krl.resolve_targets(src, dat, cfg)
+    assert ts[0].compensable and ts[0].base == "BASE_DATA[3]"
+    assert "BASE_TYPE[3]=#NONE" in ts[0].warning
+    np.testing.assert_allclose(ts[0].base_matrix[:3, 3], [2054.12903, 61.5572014, 818.094299])
+    # an all-zero TOOL_DATA[3] at #NONE was never defined
+    assert not ts[1].compensable and "TOOL_DATA[3] not defined" in ts[1].reason
