@@ -197,44 +197,65 @@ def _eval(name, theta, absd, want_jac, sqd=None, logd=None, absdT=None):
     return _product_model(name, theta, absd, want_jac, absdT)
 
 
-def _value_and_contractor(name, theta, absd, sqd=None, logd=None, logd0=None, absdT=None):
+def _fresh(name, shape):
+    return np.empty(shape)
+
+
+def _value_and_contractor(name, theta, absd, sqd=None, logd=None, logd0=None, absdT=None,
+                          work=_fresh):
     """Correlations ``r`` and a function ``w -> sum_p w_p dr_p/dtheta`` (no (k, n) Jacobian
-    is formed for the exponential family)."""
+    is formed for the exponential family).
+
+    ``work(name, shape)`` gives the (k, n) and (k,) scratch arrays the contraction needs
+    (default: new ones); a likelihood search passes arrays it reuses from one evaluation to
+    the next, since fresh arrays of this size cost as much in page faults as in arithmetic.
+    ``r`` itself is always a new array (a GLS state may keep it).
+    """
     n = absd.shape[1]
+    k = absd.shape[0]
     if name in ("gauss", "exp"):
         base = (absd * absd if sqd is None else sqd) if name == "gauss" else absd
         r = np.exp(-(base @ theta))
-        return r, lambda w: -((w * r) @ base)
+
+        def contract_exp(w):
+            wr = np.multiply(w, r, out=work("wr", (k,)))
+            return -(wr @ base)
+
+        return r, contract_exp
     if name == "expg":
         if logd is None:
             with np.errstate(divide="ignore"):
                 logd = np.log(absd)
-        t = np.exp(theta[n] * logd)
+        t = np.multiply(logd, theta[n], out=work("t", (k, n)))
+        np.exp(t, out=t)                              # |d|^p, exactly 0 where d == 0
         r = np.exp(-(t @ theta[:n]))
 
         def contract(w):
-            wr = w * r
+            wr = np.multiply(w, r, out=work("wr", (k,)))
             g = np.empty(n + 1)
             g[:n] = -(wr @ t)
             l0 = np.where(absd > 0.0, logd, 0.0) if logd0 is None else logd0
-            g[n] = -(wr @ ((t * l0) @ theta[:n]))
+            tl = np.multiply(t, l0, out=work("tl", (k, n)))
+            g[n] = -(wr @ (tl @ theta[:n]))
             return g
 
         return r, contract
     g, dg = _FACTORS[name]
     if absdT is None:
         absdT = np.ascontiguousarray(absd.T)
-    xi = [absdT[j] * theta[j] for j in range(n)]
+    xi = [np.multiply(absdT[j], theta[j], out=work(f"xi{j}", (k,))) for j in range(n)]
     gv = [g(x) for x in xi]
     r = gv[0].copy()
     for j in range(1, n):
         r *= gv[j]
 
     def contract(w):
-        wr = w * r
+        wr = np.multiply(w, r, out=work("wr", (k,)))
+        q = work("q", (k,))
         out = np.empty(n)
         for j in range(n):
-            q = np.divide(wr, gv[j], out=np.zeros_like(wr), where=gv[j] > 0.0)
+            q.fill(0.0)
+            np.divide(wr, gv[j], out=q, where=gv[j] > 0.0)
             q *= dg(xi[j])
             out[j] = q @ absdT[j]
         return out

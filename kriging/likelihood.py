@@ -239,6 +239,23 @@ class Likelihood:
         self._last = None
         self._lock = threading.Lock()
         self._Fcond = None
+        self._scratch = threading.local()
+
+    def _work(self):
+        """``work(name, shape, order='C')``: scratch arrays of this thread, reused from one
+        evaluation to the next (a search may run two starts on one likelihood in two
+        threads, so each thread has its own)."""
+        store = getattr(self._scratch, "arrays", None)
+        if store is None:
+            store = self._scratch.arrays = {}
+
+        def work(name, shape, order="C"):
+            a = store.get(name)
+            if a is None or a.shape != shape or (order == "F") != a.flags.f_contiguous:
+                a = store[name] = np.empty(shape, order=order)
+            return a
+
+        return work
 
     # ----------------------------------------------------------------------------------
     def corr_pairs(self, theta, want_jac=False):
@@ -292,11 +309,15 @@ class Likelihood:
         with self._lock:
             self.n_evals += 1
         theta = np.asarray(theta, dtype=float)
+        work = self._work()
         r, contract = _value_and_contractor(self.corr, theta, self.absd, self._sqd, self._logd,
-                                                  self._logd0, self._absdT)
+                                            self._logd0, self._absdT, work=work)
         st = self.factor(theta, eta, r=r)
         m = self.m
-        Rinv, info = lapack.dpotri(st.C, lower=1, overwrite_c=0)
+        # the inverse in a reused array (the state keeps its factor C)
+        Rinv = work("Rinv", (m, m), order="F")
+        Rinv[...] = st.C
+        Rinv, info = lapack.dpotri(Rinv, lower=1, overwrite_c=1)
         if info != 0:
             raise SingularMatrixError("inversion of R from its Cholesky factor failed")
         a = self._active(st.sigma2)
@@ -305,7 +326,8 @@ class Likelihood:
         # update), needed on the strictly lower triangle and its trace
         W = blas.dsyrk(-1.0, st.gamma * np.sqrt(s), beta=1.0, c=Rinv, lower=1, overwrite_c=1)
         Wf = W.ravel(order="F")
-        g_theta = (2.0 / m) * contract(Wf[self._fidx])
+        w = np.take(Wf, self._fidx, out=work("w", self._fidx.shape))
+        g_theta = (2.0 / m) * contract(w)
         g_eta = np.sum(Wf[self._diag]) / m
         self._last = (theta.copy(), float(eta), st)
         return st.objective, g_theta, g_eta, st

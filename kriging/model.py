@@ -227,6 +227,11 @@ class Kriging:
         A warm start: one L-BFGS-B run on the search sites from the best of them (the first
         with its nugget re-screened), without the screen and the coarse levels (e.g. from
         an optimum found on a subset).  ``nugget`` is used only with ``nugget='estimate'``.
+    rescreen_start : bool
+        Re-screen the nugget (and the expg exponent) of ``start`` on the search sites
+        before refining it (default True; see :func:`kriging.optimize.rescreen`).  False
+        when the start was already re-screened at about this density of sites, as
+        :func:`kriging.select` does for its finalists.
 
     Attributes
     ----------
@@ -243,6 +248,8 @@ class Kriging:
     at_bounds_ : list[str]        parameters that ended on a search bound
     method_ : str                 the method used ('auto' resolved)
     ml_sites_ : ndarray           indices of the sites the likelihood search used
+    nugget_sites_ : int           sites the nugget was last judged on: the search's, or more
+                                  when the 'subset' method re-screened it
     """
 
     def __init__(self, corr: str = "gauss", regr: int = 1, theta=None, optimize: bool = True,
@@ -251,7 +258,7 @@ class Kriging:
                  theta_per_output: bool = False, optimizer: str = "lbfgsb",
                  n_starts: int | None = None, n_jobs: int | None = None, coarse: bool = True,
                  method: str = "auto", subset_size: int | None = None, predictor: str = "auto",
-                 n_neighbors: int | None = None, start=None):
+                 n_neighbors: int | None = None, start=None, rescreen_start: bool = True):
         self.corr = corr
         self.regr = regr
         self.theta = theta
@@ -271,12 +278,14 @@ class Kriging:
         self.predictor = predictor
         self.n_neighbors = n_neighbors
         self.start = start
+        self.rescreen_start = rescreen_start
 
     # ------------------------------------------------------------------------------ params
     def get_params(self, deep: bool = True) -> dict:
         keys = ("corr", "regr", "theta", "optimize", "nugget", "trend", "theta_bounds",
                 "power_bounds", "nugget_bounds", "theta_per_output", "optimizer", "n_starts",
-                "n_jobs", "coarse", "method", "subset_size", "predictor", "n_neighbors", "start")
+                "n_jobs", "coarse", "method", "subset_size", "predictor", "n_neighbors", "start",
+                "rescreen_start")
         return {k: getattr(self, k) for k in keys}
 
     def set_params(self, **params):
@@ -456,6 +465,7 @@ class Kriging:
         with blas_single_thread():
             if method == "exact":
                 self.ml_sites_ = np.arange(m)
+                self.nugget_sites_ = m
                 self._fit_groups(S, Yn, F, *args)
             else:
                 self._fit_large(S, Yn, F, method, *args)
@@ -474,6 +484,7 @@ class Kriging:
         m = S.shape[0]
         sub = ml_subset(m, self.subset_size or SUBSET_SIZE)
         self.ml_sites_ = sub
+        self.nugget_sites_ = len(sub)
         if self.optimize:
             self._fit_groups(S[sub], Yn[sub], F[sub], groups, n, estimate, base_nugget, theta_user,
                              isotropic, lo, hi, eb)
@@ -483,6 +494,7 @@ class Kriging:
                 # the subset cannot see the nugget: re-screen it on more sites
                 at = [self._rescreen(S[v], Yn[np.ix_(v, g)], F[v], res.space, th, eta)
                       for g, (th, eta, _), res in zip(groups, at, self.optim_)]
+                self.nugget_sites_ = len(v)
         else:
             self.groups_, self.optim_, self.at_bounds_ = groups, [], []
             self.n_evals_ = self.n_evals_coarse_ = 0
@@ -559,7 +571,8 @@ class Kriging:
                       for c, b in zip(levels, cbases)] or None
             res = maximize_likelihood(lik, space, theta0=start, n_starts=n_starts,
                                       optimizer=self.optimizer, parallel=parallel, coarse=coarse,
-                                      direct=self.start is not None)
+                                      direct=self.start is not None,
+                                      rescreen_start=self.rescreen_start)
             res.space = space
             try:
                 st = lik.state(res.theta, res.eta)

@@ -32,6 +32,23 @@ COARSE_KEEP = 2
 #: greedy choice switched two inputs off, held-out RMSE 0.0080 against 0.0049).
 KEEP_BOTH_MAX = 1000
 
+#: L-BFGS-B stops once an iteration gains less than this in log-likelihood: in a search
+#: from the built-in starts and on coarse levels, where an early stop can leave a basin
+#: half explored and change which model or start ranks first.
+LOGLIK_TOL = 1e-3
+#: The same for the last refinement on all sites from a warm start (the coarse levels'
+#: optimum, or a user's ``start``): there every iteration costs a full-size factorisation,
+#: and gains below ~0.1 in log-likelihood are far inside the parameters' uncertainty (a
+#: 95 % profile interval spans 1.92).  Measured on Series C of the UR10 set (2,218 sites):
+#: expg 21 -> 12 evaluations, lin 17 -> 8, held-out mean unchanged to 0.1 um.
+FINAL_LOGLIK_TOL = 0.1
+#: The last refinement on at least this many sites stops at :data:`FINAL_LOGLIK_TOL` and
+#: is scaled by :func:`curvature_scale` (below, an evaluation costs milliseconds, and a
+#: screen on a subset keeps :data:`LOGLIK_TOL` for its ranking).
+FINAL_MIN_SITES = 1000
+#: Sites of the subset on which :func:`curvature_scale` estimates the curvature.
+CURVATURE_SITES = 500
+
 __all__ = ["ParamSpace", "OptimResult", "maximize_likelihood", "boxmin", "conditioning_floor", "rescreen"]
 
 
@@ -148,41 +165,88 @@ class ParamSpace:
         return np.concatenate(g)
 
 
+def curvature_scale(lik: Likelihood, space: ParamSpace, x0, sites: int = CURVATURE_SITES,
+                    h: float = 1e-3) -> np.ndarray | None:
+    """Square roots of the diagonal curvatures of the objective at ``x0``, estimated by
+    differences of gradients on ``sites`` random sites of ``lik``: the scaling that makes
+    L-BFGS-B's first steps about the right length in every parameter.
+
+    ``psi`` is a mean over the sites, so its curvature hardly depends on how many there are
+    (the shape of the likelihood does, near the optimum: that is L-BFGS-B's to learn).
+    Series C of the UR10 set (2,218 sites), expg from the screen's optimum: 18 full-size
+    evaluations unscaled, 10 scaled (the same optimum), for ~0.2 s of 500-site gradients.
+    None where the subset's matrix is singular at ``x0``.
+    """
+    m = lik.m
+    idx = np.sort(np.random.default_rng(0).choice(m, sites, replace=False)) if sites < m else np.arange(m)
+    sub = Likelihood(lik.S[idx], lik.Y[idx], lik.F[idx], lik.corr)
+    hi = np.array(space.bounds())[:, 1]
+
+    def grad(x):
+        th, eta = space.unpack(x)
+        _, gt, ge, _ = sub.value_and_grad(th, eta)
+        return space.grad_x(th, gt, eta, ge)
+
+    x0 = np.asarray(x0, float)
+    try:
+        g0 = grad(x0)
+        d = np.empty(len(x0))
+        for i in range(len(x0)):
+            step = h if x0[i] + h <= hi[i] else -h
+            x = x0.copy()
+            x[i] += step
+            d[i] = abs((grad(x)[i] - g0[i]) / step)
+    except SingularMatrixError:
+        return None
+    if not np.all(np.isfinite(d)) or d.max() <= 0.0:
+        return None
+    # a parameter the data hardly sees (an input switched off) keeps a finite step
+    return np.sqrt(np.maximum(d, 1e-4 * d.max()))
+
+
 def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=None,
-            first=None):
-    """L-BFGS-B from each start (in 2 threads when several); scipy results.
+            first=None, tol: float = LOGLIK_TOL, scale_x=None):
+    """L-BFGS-B from each start (in 2 threads when several), stopping once an iteration
+    gains less than ``tol`` in log-likelihood; scipy results.
 
     ``f_ref`` is the objective at (about) the starts, for the tolerance (evaluated at the
     first start if not given); ``first = (f, grad_x)`` already evaluated at the (single)
     start is used as L-BFGS-B's first evaluation instead of evaluating it again.
+    ``scale_x`` (see :func:`curvature_scale`): the search runs in ``z = scale_x * x``.
     """
     bounds = space.bounds()
+    D = np.ones(space.size) if scale_x is None else np.asarray(scale_x, float)
     if f_ref is None or not np.isfinite(f_ref):
         f_ref = lik.value(*space.unpack(x0s[0]))
-    # stop when an iteration gains less than ~1e-3 in log-likelihood (psi = -2 logL/(m p))
+    # stop when an iteration gains less than LOGLIK_TOL in log-likelihood (psi = -2 logL/(m p))
     scale = 2.0 / (lik.m * lik.p)
-    ftol = 1e-3 * scale / max(1.0, abs(f_ref)) if np.isfinite(f_ref) else 1e-9
-    gtol = 1e-2 * scale
+    ftol = tol * scale / max(1.0, abs(f_ref)) if np.isfinite(f_ref) else 1e-9
+    gtol = 10 * tol * scale
+
+    zbounds = [(lo * d, hi * d) for (lo, hi), d in zip(bounds, D)]
 
     def run(x0):
-        cache = [(np.array(x0, dtype=float), *first)] if first is not None else []
+        x0 = np.array(x0, dtype=float)
+        cache = [(x0 * D, first[0], first[1] / D)] if first is not None else []
 
-        def fun(x):
+        def fun(z):
             if cache:
-                xc, fc, gc = cache.pop()
-                if np.array_equal(xc, x):
+                zc, fc, gc = cache.pop()
+                if np.array_equal(zc, z):
                     return fc, gc
-            th, eta = space.unpack(x)
+            th, eta = space.unpack(z / D)
             try:
                 f, gt, ge, _ = lik.value_and_grad(th, eta)
             except SingularMatrixError:
-                return 1e10, np.zeros_like(x)
-            return f, space.grad_x(th, gt, eta, ge)
+                return 1e10, np.zeros_like(z)
+            return f, space.grad_x(th, gt, eta, ge) / D
 
         from scipy.optimize import minimize   # here: scipy.optimize costs 0.2 s at every start-up
 
-        return minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                        options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 20})
+        res = minimize(fun, x0 * D, jac=True, method="L-BFGS-B", bounds=zbounds,
+                       options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 20})
+        res.x = res.x / D
+        return res
 
     if len(x0s) > 1 and parallel:
         # LAPACK and the big numpy loops release the GIL: starts run side by side
@@ -207,11 +271,13 @@ class OptimResult:
 
 
 def _refine(lik: Likelihood, space: ParamSpace, cands, maxiter, keep: int = 1,
-            parallel: bool = False) -> "OptimResult | None":
+            parallel: bool = False, tol: float = LOGLIK_TOL,
+            precondition: bool = False) -> "OptimResult | None":
     """L-BFGS-B runs on ``lik`` from the best ``keep`` of the candidate vectors ``cands``
-    (judged by the objective).  The result's ``optima`` lists the refined optima, best
-    first, then the other candidates (for a next, larger level to judge).  None if no
-    candidate gives a finite objective or every run fails."""
+    (judged by the objective), scaled by :func:`curvature_scale` at the best with
+    ``precondition``.  The result's ``optima`` lists the refined optima, best first, then
+    the other candidates (for a next, larger level to judge).  None if no candidate gives a
+    finite objective or every run fails."""
     evals0 = lik.n_evals
     first = None
     if len(cands) == 1:
@@ -229,8 +295,9 @@ def _refine(lik: Likelihood, space: ParamSpace, cands, maxiter, keep: int = 1,
     if not order:
         return None
     chosen = order[:keep]
+    scale_x = curvature_scale(lik, space, cands[chosen[0]]) if precondition else None
     results = _lbfgsb(lik, space, [cands[i] for i in chosen], maxiter, parallel=parallel,
-                      f_ref=fv[chosen[0]], first=first)
+                      f_ref=fv[chosen[0]], first=first, tol=tol, scale_x=scale_x)
     runs = sorted([(float(r.fun), i, r) for i, r in zip(chosen, results) if float(r.fun) < 1e9],
                   key=lambda t: t[0])
     if not runs:
@@ -347,7 +414,8 @@ def _screen_points(space: ParamSpace, theta0) -> list[np.ndarray]:
 def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_starts: int = 2,
                         maxiter: int = 200, optimizer: str = "lbfgsb",
                         parallel: bool = True, coarse=None, direct: bool = False,
-                        keep: int = 1) -> OptimResult:
+                        keep: int = 1, final_tol: float | None = None,
+                        rescreen_start: bool = True) -> OptimResult:
     """Minimise the objective ``psi`` over ``space``.
 
     Parameters
@@ -369,10 +437,19 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
         With ``theta0`` (one ``(theta, eta)`` pair or a list of them): one L-BFGS-B run on
         the full data from the best of them (the first re-screened, see :func:`rescreen`),
         no screen, no coarse levels (a warm start from nearby optima).
+    rescreen_start : bool
+        With ``direct``: re-screen the first start (False when it was re-screened at about
+        this density of sites already).
     keep : int
         With ``coarse``: L-BFGS-B runs on this level from the best ``keep`` candidates of
         the level below (the coarse levels themselves keep :data:`COARSE_KEEP`, so that a
         second basin found on a small subset is still judged on the larger ones).
+    final_tol : float or None
+        Log-likelihood gain per iteration below which the refinement on all sites from a
+        warm start (``direct``, or after ``coarse`` levels) stops.  None:
+        :data:`FINAL_LOGLIK_TOL` from :data:`FINAL_MIN_SITES` sites on, else
+        :data:`LOGLIK_TOL`, at which the built-in multi-start search and the coarse levels
+        always stop.
 
     Raises
     ------
@@ -380,11 +457,15 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
         If every start fails (R singular everywhere tried) or no finite optimum is found.
     """
     bounds = space.bounds()
+    big = lik.m >= FINAL_MIN_SITES
+    if final_tol is None:
+        final_tol = FINAL_LOGLIK_TOL if big else LOGLIK_TOL
     if direct and theta0 is not None and optimizer == "lbfgsb":
         starts = theta0 if isinstance(theta0, list) else [theta0]
         cands = [space.clip(space.pack(t, e)) for t, e in starts]
-        cands[0], _ = rescreen(space, cands[0], lik.value)
-        out = _refine(lik, space, cands, maxiter)
+        if rescreen_start:
+            cands[0], _ = rescreen(space, cands[0], lik.value)
+        out = _refine(lik, space, cands, maxiter, tol=final_tol, precondition=big)
         if out is not None:
             return out
         # the start is unusable (singular): full search
@@ -392,7 +473,7 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
         levels = list(coarse) if isinstance(coarse, (list, tuple)) else [coarse]
         rc = maximize_likelihood(levels[-1], space, theta0=theta0, n_starts=n_starts,
                                  maxiter=maxiter, parallel=parallel, coarse=levels[:-1] or None,
-                                 keep=min(n_starts, COARSE_KEEP))
+                                 keep=min(n_starts, COARSE_KEEP), final_tol=LOGLIK_TOL)
         # the optima and candidates of the level below (those not within 0.01 of one
         # already taken), judged on this level's data
         cands = []
@@ -404,7 +485,8 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
             cands[0], _ = rescreen(space, cands[0], lik.value)
         cands += revived(space, cands[0])
         out = _refine(lik, space, cands, maxiter, parallel=parallel,
-                      keep=max(keep, min(n_starts, COARSE_KEEP)) if lik.m <= KEEP_BOTH_MAX else keep)
+                      keep=max(keep, min(n_starts, COARSE_KEEP)) if lik.m <= KEEP_BOTH_MAX else keep,
+                      tol=final_tol, precondition=big)
         if out is not None:
             out.n_evals_coarse = rc.n_evals + rc.n_evals_coarse
             out.coarse_starts = rc.starts

@@ -42,6 +42,7 @@ import numpy as np
 from .correlation import CORRELATIONS
 from .crosscorr import blas_single_thread
 from .model import Kriging
+from .optimize import RESCREEN_RATIO
 from .scaling import DENSE_MEMORY, ml_subset
 from .validation import error_stats, kfold_residuals, loo_residuals
 
@@ -224,7 +225,11 @@ def select(X, Y, corrs=CORRELATIONS, cv="loo", criterion: str = "rmse", seed: in
                     sm = models.get(small)
                     if small in final and sm is not None and rows[small]["stage"] == "final":
                         start.append((np.append(sm.theta_, _POWER[small]), float(sm.nugget_[0])))
-                return _fit_row(c, X, Y, cv, seed, "final", dict(kriging_params, start=start))
+                # the nugget is re-screened on all sites unless the screen judged it at
+                # about this density already (the rule of the coarse levels)
+                again = m >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
+                return _fit_row(c, X, Y, cv, seed, "final",
+                                dict(kriging_params, start=start, rescreen_start=again))
 
             # a nesting model waits for the nested finalists it starts from; one with none
             # among the finalists runs with the others
