@@ -41,7 +41,7 @@ from .correlation import _eval, _value_and_contractor
 from .errors import SingularMatrixError
 
 __all__ = ["GLSState", "Likelihood", "DEFAULT_NUGGET", "gls_state", "gls_solve", "correlation_matrix",
-           "mean_log"]
+           "mean_log", "ExactObjective"]
 
 EPS = np.finfo(float).eps
 
@@ -169,27 +169,43 @@ def gls_solve(S, Y, F, corr, theta, eta) -> GLSState:
     return st
 
 
-def exact_objective(S, Y, F, corr):
+class ExactObjective:
     """``value(theta, eta)``: the exact objective ``psi`` on all sites ``S`` (``inf`` where R
     is singular), as :func:`gls_solve` computes it, keeping ``R(theta)`` of the last
     ``theta``: a nugget re-screen (:func:`kriging.optimize.rescreen`) tries several ``eta`` at
-    one ``theta``, and building R costs about twice its Cholesky factorisation (m = 2,000)."""
-    last = {}
+    one ``theta``, and building R costs about twice its Cholesky factorisation (m = 2,000).
+    :meth:`solve` gives the GLS state, from the kept R when ``theta`` is the last one."""
 
-    def value(theta, eta) -> float:
-        theta = np.asarray(theta, dtype=float)
-        key = theta.tobytes()
-        if key not in last:
-            last.clear()
-            last[key] = correlation_matrix(corr, theta, S, 0.0)[0]
-        A = last[key].copy(order="F")
+    def __init__(self, S, Y, F, corr):
+        self.S, self.Y, self.F, self.corr = S, Y, F, corr
+        self._key = None
+        self._R = self._anorm = None
+
+    def _matrix(self, theta, eta):
+        key = np.asarray(theta, dtype=float).tobytes()
+        if key != self._key:
+            self._key = None                     # never a stale R after a failure
+            self._R, self._anorm = correlation_matrix(self.corr, theta, self.S, 0.0)
+            self._key = key
+        A = self._R.copy(order="F")
         A[np.diag_indices(A.shape[0])] = 1.0 + eta
+        return A
+
+    def __call__(self, theta, eta) -> float:
+        theta = np.asarray(theta, dtype=float)
         try:
-            return gls_state(A, F, Y, theta, eta, corr).objective
+            return gls_state(self._matrix(theta, eta), self.F, self.Y, theta, eta, self.corr).objective
         except SingularMatrixError:
             return np.inf
 
-    return value
+    def solve(self, theta, eta) -> GLSState:
+        """The state of :func:`gls_solve` at ``(theta, eta)``."""
+        theta = np.asarray(theta, dtype=float)
+        if theta.tobytes() != self._key:
+            return gls_solve(self.S, self.Y, self.F, self.corr, theta, eta)
+        st = gls_state(self._matrix(theta, eta), self.F, self.Y, theta, eta, self.corr)
+        st.anorm = self._anorm + eta
+        return st
 
 
 class Likelihood:

@@ -59,7 +59,7 @@ from scipy.spatial import cKDTree
 from .correlation import CORRELATIONS, expand_theta, n_theta
 from .crosscorr import CrossCorrelation, blas_single_thread
 from .errors import FitError, SingularMatrixError
-from .likelihood import DEFAULT_NUGGET, GLSState, Likelihood, exact_objective, gls_solve
+from .likelihood import DEFAULT_NUGGET, ExactObjective, GLSState, Likelihood, gls_solve
 from .local import N_NEIGHBORS, LocalPredictor, metric_scale
 from .optimize import RESCREEN_RATIO, ParamSpace, conditioning_floor, maximize_likelihood, rescreen
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
@@ -485,6 +485,7 @@ class Kriging:
         sub = ml_subset(m, self.subset_size or SUBSET_SIZE)
         self.ml_sites_ = sub
         self.nugget_sites_ = len(sub)
+        solvers = [lambda th, eta, g=g: gls_solve(S, Yn[:, g], F, self.corr, th, eta) for g in groups]
         if self.optimize:
             self._fit_groups(S[sub], Yn[sub], F[sub], groups, n, estimate, base_nugget, theta_user,
                              isotropic, lo, hi, eb)
@@ -492,18 +493,21 @@ class Kriging:
             v = ml_subset(m, RESCREEN_SIZE, seed=1)
             if len(v) >= RESCREEN_RATIO * len(sub) and self.optimizer == "lbfgsb":
                 # the subset cannot see the nugget: re-screen it on more sites
-                at = [self._rescreen(S[v], Yn[np.ix_(v, g)], F[v], res.space, th, eta)
-                      for g, (th, eta, _), res in zip(groups, at, self.optim_)]
+                objs = [ExactObjective(S[v], Yn[np.ix_(v, g)], F[v], self.corr) for g in groups]
+                at = [self._rescreen(obj, res.space, th, eta)
+                      for obj, (th, eta, _), res in zip(objs, at, self.optim_)]
                 self.nugget_sites_ = len(v)
+                if len(v) == m:      # the solve below on the same sites: R is reused
+                    solvers = [obj.solve for obj in objs]
         else:
             self.groups_, self.optim_, self.at_bounds_ = groups, [], []
             self.n_evals_ = self.n_evals_coarse_ = 0
             self.theta_lower_ = lo
             at = [(theta_user, base_nugget, None)] * len(groups)
         states = []
-        for g, (th, eta, st_sub) in zip(groups, at):
+        for g, (th, eta, st_sub), solve in zip(groups, at, solvers):
             if method == "subset":
-                states.append(gls_solve(S, Yn[:, g], F, self.corr, th, eta))
+                states.append(solve(th, eta))
                 continue
             if st_sub is None:
                 st_sub = gls_solve(S[sub], Yn[np.ix_(sub, g)], F[sub], self.corr, th, eta)
@@ -512,10 +516,11 @@ class Kriging:
                                    logdet=st_sub.logdet, objective=st_sub.objective))
         self.states_ = states
 
-    def _rescreen(self, S, Y, F, space, theta, eta):
+    def _rescreen(self, objective, space, theta, eta):
         """:func:`kriging.optimize.rescreen` of ``(theta, eta)`` judged by the exact likelihood
-        on the sites ``S``; returns ``(theta, eta, None)``."""
-        x, _ = rescreen(space, space.pack(theta, eta), exact_objective(S, Y, F, self.corr))
+        ``objective`` (an :class:`~kriging.likelihood.ExactObjective`); returns
+        ``(theta, eta, None)``."""
+        x, _ = rescreen(space, space.pack(theta, eta), objective)
         th, e = space.unpack(x)
         return th, e, None
 
