@@ -36,6 +36,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -171,29 +172,10 @@ def select(X, Y, corrs=CORRELATIONS, cv="loo", criterion: str = "rmse", seed: in
     m = X.shape[0]
     if screen is None:
         screen = m > SCREEN_MIN and kriging_params.get("optimize", True)
-    done = [0]
-    total = [len(corrs)]
-
-    def report(row):
-        done[0] += 1
-        if progress is not None:
-            progress(done[0], total[0], row)
-
-    rows, models, resid = {}, {}, {}
-
-    def side_by_side(fit, names, sites):
-        """``fit(c)`` for each name, in 2 threads when two sets of dense ``sites`` x ``sites``
-        matrices fit in the memory budget (LAPACK and numpy's loops release the GIL); the
-        rows are reported in ``names``' order."""
-        jobs = 2 if 2 * 16.0 * sites * sites <= DENSE_MEMORY and len(names) > 1 else 1
-        with ThreadPoolExecutor(max_workers=jobs) as ex:
-            yield from zip(names, ex.map(fit, names))
-
+    run = _Run(len(corrs), progress)
     with blas_single_thread():
         if not screen:
-            for c, out in side_by_side(lambda c: _fit_row(c, X, Y, cv, seed, "full", kriging_params), corrs, m):
-                rows[c], models[c], resid[c] = out
-                report(rows[c])
+            run.stage(lambda c: _fit_row(c, X, Y, cv, seed, "full", kriging_params), corrs, m)
         else:
             # 1. screen: ML on a subset, exact solve and cross-validation on (up to) all sites
             v = ml_subset(m, SCREEN_SOLVE_MAX, seed=seed + 1)
@@ -202,53 +184,85 @@ def select(X, Y, corrs=CORRELATIONS, cv="loo", criterion: str = "rmse", seed: in
             # two at a time only where the finalists are too (m, not len(v)): beyond, the
             # screen is a small part of the time, and two threads' heaps raised the peak
             # memory by ~0.3 GB on 9,529 sites
-            for c, out in side_by_side(lambda c: _fit_row(c, Xv, Yv, cv, seed, "screen", sp), corrs, m):
-                rows[c], models[c], resid[c] = out
-                report(rows[c])
-            ok = sorted((r for r in rows.values() if r.get("error") is None), key=lambda r: r[criterion])
-            final = [r["corr"] for r in ok[:FINALISTS]]
-            for big, small in _NESTING.items():
-                if big in rows and big not in final and rows[big].get("error") is None \
-                        and any(s in final for s in small):
-                    final.append(big)
-            total[0] += len(final)
-
-            # 2. the finalists fitted as a user would, from their screen optimum; a nesting
-            # model (expg) last, also started from the nested finalists' optima (p = 1, 2)
-
-            def refit(c):
-                st = models[c]
-                if st.theta_per_output:
-                    return _fit_row(c, X, Y, cv, seed, "final", kriging_params)
-                start = [(st.theta_, float(st.nugget_[0]))]
-                for small in _NESTING.get(c, ()):
-                    sm = models.get(small)
-                    if small in final and sm is not None and rows[small]["stage"] == "final":
-                        start.append((np.append(sm.theta_, _POWER[small]), float(sm.nugget_[0])))
-                # the nugget is re-screened on all sites unless the screen judged it at
-                # about this density already (the rule of the coarse levels)
-                again = m >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
-                return _fit_row(c, X, Y, cv, seed, "final",
-                                dict(kriging_params, start=start, rescreen_start=again))
-
-            # a nesting model waits for the nested finalists it starts from; one with none
-            # among the finalists runs with the others
+            run.stage(lambda c: _fit_row(c, Xv, Yv, cv, seed, "screen", sp), corrs, m)
+            # 2. the finalists fitted as a user would, from their screen optimum
+            final = _finalists(run.rows, criterion)
+            run.total += len(final)
+            refit = partial(_refit, run=run, final=final, X=X, Y=Y, cv=cv, seed=seed,
+                            kriging_params=kriging_params)
+            # a nesting model (expg) waits for the nested finalists it starts from (p = 1,
+            # 2); one with none among the finalists runs with the others
             nested = [c for c in final if any(s in final for s in _NESTING.get(c, ()))]
-            first = [c for c in final if c not in nested]
-            for batch in (first, nested):
-                for c, out in side_by_side(refit, batch, m):
-                    if out[1] is not None or rows[c].get("error"):
-                        rows[c], models[c], resid[c] = out
-                    report(out[0])
-    for r in rows.values():
-        r["n_sites"] = m
+            run.stage(refit, [c for c in final if c not in nested], m, keep_failed_screen=True)
+            run.stage(refit, nested, m, keep_failed_screen=True)
+    return run.selection(m, criterion, cv)
+
+
+def _side_by_side(fit, names, sites):
+    """``fit(c)`` for each name, in 2 threads when two sets of dense ``sites`` x ``sites``
+    matrices fit in the memory budget (LAPACK and numpy's loops release the GIL); yields
+    ``(name, result)`` in ``names``' order."""
+    jobs = 2 if 2 * 16.0 * sites * sites <= DENSE_MEMORY and len(names) > 1 else 1
+    with ThreadPoolExecutor(max_workers=jobs) as ex:
+        yield from zip(names, ex.map(fit, names))
+
+
+class _Run:
+    """Rows, fitted models and residuals of one :func:`select` call, with its progress."""
+
+    def __init__(self, total: int, progress):
+        self.rows, self.models, self.resid = {}, {}, {}
+        self.done, self.total, self.progress = 0, total, progress
+
+    def stage(self, fit, names, sites, keep_failed_screen: bool = False):
+        """Run ``fit`` (giving ``(row, model, residuals)``) for each name and keep the results;
+        with ``keep_failed_screen`` a failed refit leaves the model's screen row in place."""
+        for c, out in _side_by_side(fit, names, sites):
+            if not keep_failed_screen or out[1] is not None or self.rows[c].get("error"):
+                self.rows[c], self.models[c], self.resid[c] = out
+            self.done += 1
+            if self.progress is not None:
+                self.progress(self.done, self.total, out[0])
+
+    def selection(self, m, criterion, cv) -> Selection:
+        rows = self.rows
+        for r in rows.values():
+            r["n_sites"] = m
+        ok = sorted((r for r in rows.values() if r.get("error") is None), key=lambda r: r[criterion])
+        if not ok:
+            raise ValueError("no correlation model could be fitted: " +
+                             "; ".join(f"{r['corr']}: {r['error']}" for r in rows.values()))
+        for i, r in enumerate(ok, 1):
+            r["rank"] = i
+        table = ok + [r for r in rows.values() if r.get("error")]
+        return Selection(table=table, models={c: mdl for c, mdl in self.models.items() if mdl is not None},
+                         residuals={c: r for c, r in self.resid.items() if r is not None},
+                         criterion=criterion, cv="loo" if cv == "loo" else f"{int(cv)}-fold")
+
+
+def _finalists(rows, criterion) -> list[str]:
+    """The :data:`FINALISTS` best screened models, plus a model nesting one of them."""
     ok = sorted((r for r in rows.values() if r.get("error") is None), key=lambda r: r[criterion])
-    if not ok:
-        raise ValueError("no correlation model could be fitted: " +
-                         "; ".join(f"{r['corr']}: {r['error']}" for r in rows.values()))
-    for i, r in enumerate(ok, 1):
-        r["rank"] = i
-    table = ok + [r for r in rows.values() if r.get("error")]
-    return Selection(table=table, models={c: mdl for c, mdl in models.items() if mdl is not None},
-                     residuals={c: r for c, r in resid.items() if r is not None}, criterion=criterion,
-                     cv="loo" if cv == "loo" else f"{int(cv)}-fold")
+    final = [r["corr"] for r in ok[:FINALISTS]]
+    for big, small in _NESTING.items():
+        if big in rows and big not in final and rows[big].get("error") is None \
+                and any(s in final for s in small):
+            final.append(big)
+    return final
+
+
+def _refit(c, run: _Run, final, X, Y, cv, seed, kriging_params):
+    """Finalist ``c`` fitted on all sites from its screen optimum (and, for a nesting model,
+    from the nested finalists' optima too)."""
+    st = run.models[c]
+    if st.theta_per_output:
+        return _fit_row(c, X, Y, cv, seed, "final", kriging_params)
+    start = [(st.theta_, float(st.nugget_[0]))]
+    for small in _NESTING.get(c, ()):
+        sm = run.models.get(small)
+        if small in final and sm is not None and run.rows[small]["stage"] == "final":
+            start.append((np.append(sm.theta_, _POWER[small]), float(sm.nugget_[0])))
+    # the nugget is re-screened on all sites unless the screen judged it at about this
+    # density already (the rule of the coarse levels)
+    again = X.shape[0] >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
+    return _fit_row(c, X, Y, cv, seed, "final", dict(kriging_params, start=start, rescreen_start=again))
