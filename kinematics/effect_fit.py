@@ -44,9 +44,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .effect_geometry import apply_geometry, calibrated_kinematics, geometry_columns, geometry_parameter_names
 from .effect_select import (
-    _one_blas_thread, CandidateScore, EffectScan, EffectSelection, SelectionStep, apply_geometry, calibrated_kinematics,
-    geometry_columns, geometry_parameter_names, identify, scan_effects, select_effects,
+    _one_blas_thread, CandidateScore, EffectScan, EffectSelection, SelectionStep, identify, scan_effects, select_effects,
 )
 from .effect_terms import (
     AXIS_NAMES, COUPLING_HARMONICS, DEFAULT_HARMONICS, FAMILIES, KAPPA_STEEL_PER_K, BacklashTerm, BaseTerm,

@@ -46,132 +46,19 @@ No kriging and no KRL here.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .effect_terms import FAMILIES, EffectData, EffectTerm, GearTerm, Kinematics
-from .jacobian import TcpJacobians, tcp_jacobians
-from .robot import DH_PARAMETER_NAMES, DHTable, RobotModel
+from .effect_geometry import calibrated_kinematics, geometry_columns, geometry_parameter_names
+from .effect_loo import _hat_blocks, _loo_sq, _orth, _orthonormal, _press, configuration_groups
+from .effect_terms import FAMILIES, EffectData, EffectTerm, GearTerm
+from .robot import RobotModel
 
 __all__ = [
-    "geometry_parameter_names", "geometry_columns", "apply_geometry", "CandidateScore", "EffectScan", "scan_effects",
+    "CandidateScore", "EffectScan", "scan_effects",
     "identify", "SelectionStep", "EffectSelection", "select_effects",
 ]
-
-_PARAM_RE = re.compile(r"(theta|d|a|alpha|beta)(\d+)")
-_TOOL_NAMES = ("tool_x", "tool_y", "tool_z")
-
-
-# --------------------------------------------------------------------------- geometry
-
-
-def geometry_parameter_names(calibration) -> list[str]:
-    """Names of the parameters a :class:`~kinematics.calibration.CalibrationResult` fitted
-    (base parameters are not supported here: the points must be in the robot base frame;
-    a base-frame error is the ``base`` effect)."""
-    names = [p.name for p in calibration.parameters if p.fixed is None]
-    if any(n.startswith("base_") for n in names):
-        raise ValueError("effect identification needs points in the robot base frame (calibration without base)")
-    return names
-
-
-def _dh_index(name: str) -> tuple[int, int]:
-    m = _PARAM_RE.fullmatch(name)
-    if m is None:
-        raise ValueError(f"unknown geometry parameter {name!r}")
-    return int(m.group(2)) - 1, DH_PARAMETER_NAMES.index(m.group(1))
-
-
-def geometry_columns(jac: TcpJacobians, names) -> np.ndarray:
-    """∂TCP/∂(geometry parameters), (N, 3, p), mm per mm or per rad."""
-    cols = []
-    for n in names:
-        if n in _TOOL_NAMES:
-            cols.append(jac.tool[:, :, _TOOL_NAMES.index(n)])
-        else:
-            j, i = _dh_index(n)
-            cols.append(jac.dh[:, :, j, i])
-    return np.stack(cols, axis=-1) if cols else np.zeros(jac.position.shape + (0,))
-
-
-def apply_geometry(table: DHTable, tool: np.ndarray, names, delta) -> tuple[DHTable, np.ndarray]:
-    """``table`` and ``tool`` with the named parameters changed by ``delta``."""
-    arr = table.as_array().copy()
-    tool = np.array(tool, dtype=float)
-    for n, v in zip(names, delta):
-        if n in _TOOL_NAMES:
-            tool[_TOOL_NAMES.index(n)] += v
-        else:
-            arr[_dh_index(n)] += v
-    return DHTable.from_array(arr), tool
-
-
-def _flange_position(jac: TcpJacobians, tool_offset_mm: np.ndarray) -> np.ndarray:
-    return jac.position - jac.rotation @ np.asarray(tool_offset_mm, dtype=float)
-
-
-def calibrated_kinematics(robot: RobotModel, calibration, axes_rad: np.ndarray) -> Kinematics:
-    """:class:`~kinematics.effect_terms.Kinematics` of the calibrated geometry (no effect)."""
-    jac = tcp_jacobians(robot, axes_rad, table=calibration.table, tool_offset_mm=calibration.tool_offset_mm)
-    return Kinematics(robot=robot, table=calibration.table, axes_rad=np.asarray(axes_rad, float), jac=jac,
-                      flange_mm=_flange_position(jac, calibration.tool_offset_mm), arm_mm=jac.position)
-
-
-# --------------------------------------------------------------------------- linear algebra
-
-
-def _orth(G: np.ndarray):
-    """Orthonormal basis of the column space of G (columns scaled first)."""
-    if G.shape[1] == 0:
-        return np.zeros((G.shape[0], 0)), np.zeros((0, 0)), np.ones(0)
-    norms = np.linalg.norm(G, axis=0)
-    norms[norms == 0] = 1.0
-    q, r = np.linalg.qr(G / norms)
-    return q, r, norms
-
-
-def _orthonormal(A: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of a few well-conditioned columns, through their Cholesky factor
-    (a Householder QR costs more than the whole step for k ≤ 4)."""
-    L = np.linalg.cholesky(A.T @ A)
-    return np.linalg.solve(L, A.T).T
-
-
-def _hat_blocks(q: np.ndarray) -> np.ndarray:
-    """3×3 diagonal blocks (N, 3, 3) of the hat matrix ``Q·Qᵀ`` (rows grouped by point)."""
-    qp = q.reshape(-1, 3, q.shape[1])
-    return np.einsum("nik,njk->nij", qp, qp)
-
-
-def _loo_sq(blocks: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """``|(I − H_ii)⁻¹·e_i|²`` summed over the last two axes: blocks (..., N, 3, 3), e (..., N, 3).
-
-    Cramer's rule on the 3×3 blocks, vectorised (numpy's batched solve costs ~50× more
-    for millions of 3×3 systems)."""
-    a = -blocks
-    a[..., 0, 0] += 1.0
-    a[..., 1, 1] += 1.0
-    a[..., 2, 2] += 1.0
-    c0 = np.cross(a[..., 1, :], a[..., 2, :])
-    c1 = np.cross(a[..., 2, :], a[..., 0, :])
-    c2 = np.cross(a[..., 0, :], a[..., 1, :])
-    det = np.einsum("...i,...i->...", a[..., 0, :], c0)
-    # inverse = [c0 c1 c2] (columns) / det
-    x = (c0 * e[..., 0:1] + c1 * e[..., 1:2] + c2 * e[..., 2:3]) / det[..., None]
-    return np.sum(x * x, axis=(-2, -1))
-
-
-def _loo_lengths(blocks: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Length of every point's leave-one-point-out residual (N,): blocks (N, 3, 3), e (n_obs,)."""
-    return np.sqrt(_loo_sq(blocks[:, None], e.reshape(-1, 1, 3)))
-
-
-def _press(e: np.ndarray, blocks: np.ndarray) -> float:
-    """Sum of squared leave-one-point-out residuals: ``e_i(−i) = (I − H_ii)⁻¹·e_i``."""
-    return float(_loo_sq(blocks, e.reshape(-1, 3)))
-
 
 @dataclass
 class _Design:
@@ -602,26 +489,6 @@ def _select(robot, calibration, xyz_mm, data, terms, margin, min_gain, max_terms
         start += t.n_params
     return EffectSelection(scan=scan, steps=tuple(steps), params=tuple(params), geometry_delta=x[:d.n_geometry],
                            rss_mm2=rss, cv_rms_mm=math.sqrt(press / d.n_pts), stop=stop, dropped=dropped)
-
-
-#: Configurations whose six axis values agree within this (deg) leave the family test's
-#: cross-validation together (a re-measured point must not predict its twin).
-SAME_CONFIGURATION_DEG = 0.05
-
-
-def configuration_groups(axes_rad: np.ndarray, tol_deg: float = SAME_CONFIGURATION_DEG) -> np.ndarray:
-    """Group label of every point (N,): points whose axes agree within ``tol_deg`` (linked
-    transitively) share one."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    deg = np.degrees(np.asarray(axes_rad, dtype=float))
-    n = len(deg)
-    pairs = cKDTree(deg).query_pairs(tol_deg, p=np.inf, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else \
-        coo_matrix((n, n))
-    return connected_components(graph, directed=False)[1]
 
 
 def _loo_basis(d: _Design, idx):
