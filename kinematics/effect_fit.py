@@ -48,10 +48,11 @@ from .effect_geometry import apply_geometry, calibrated_kinematics, geometry_col
 from .effect_select import (
     _one_blas_thread, CandidateScore, EffectScan, EffectSelection, SelectionStep, identify, scan_effects, select_effects,
 )
+from .effect_inputs import EffectData, Kinematics, effect_data
 from .effect_terms import (
     AXIS_NAMES, COUPLING_HARMONICS, DEFAULT_HARMONICS, FAMILIES, KAPPA_STEEL_PER_K, BacklashTerm, BaseTerm,
-    ComplianceTerm, CouplingTerm, EffectData, EffectTerm, GearTerm, Kinematics, ThermalTempTerm, ThermalTimeTerm, _rotvec_matrix, candidate_terms, effect_data,
-    visible_axes,
+    ComplianceTerm, CouplingTerm, EffectTerm, GearTerm, ThermalTempTerm, ThermalTimeTerm, _rotvec_matrix,
+    candidate_terms, visible_axes,
 )
 from .jacobian import TcpJacobians, tcp_jacobians
 from .robot import DHTable, RobotModel

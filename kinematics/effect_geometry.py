@@ -10,7 +10,7 @@ import re
 
 import numpy as np
 
-from .effect_terms import Kinematics
+from .effect_inputs import Kinematics
 from .jacobian import TcpJacobians, tcp_jacobians
 from .robot import DH_PARAMETER_NAMES, DHTable, RobotModel
 
@@ -66,7 +66,7 @@ def _flange_position(jac: TcpJacobians, tool_offset_mm: np.ndarray) -> np.ndarra
 
 
 def calibrated_kinematics(robot: RobotModel, calibration, axes_rad: np.ndarray) -> Kinematics:
-    """:class:`~kinematics.effect_terms.Kinematics` of the calibrated geometry (no effect)."""
+    """:class:`~kinematics.effect_inputs.Kinematics` of the calibrated geometry (no effect)."""
     jac = tcp_jacobians(robot, axes_rad, table=calibration.table, tool_offset_mm=calibration.tool_offset_mm)
     return Kinematics(robot=robot, table=calibration.table, axes_rad=np.asarray(axes_rad, float), jac=jac,
                       flange_mm=_flange_position(jac, calibration.tool_offset_mm), arm_mm=jac.position)

@@ -52,7 +52,8 @@ import numpy as np
 
 from .effect_geometry import calibrated_kinematics, geometry_columns, geometry_parameter_names
 from .effect_loo import _hat_blocks, _loo_sq, _orth, _orthonormal, _press, configuration_groups
-from .effect_terms import FAMILIES, EffectData, EffectTerm, GearTerm
+from .effect_inputs import EffectData
+from .effect_terms import FAMILIES, EffectTerm, GearTerm
 from .robot import RobotModel
 
 __all__ = [
