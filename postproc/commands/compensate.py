@@ -104,18 +104,7 @@ def command(program, dat, lib, strict_frames, model_path, config, machine, robot
           --config KRC/R1/System/$config.dat -o out/ --report out/drill.csv
     """
     src = Path(program)
-    if not src.is_file():
-        raise InputError(f"{src}: no such program")
-    if outdir is None and not in_place:
-        raise InputError("give -o OUTDIR for the compensated program (or --in-place to overwrite it with .bak copies)")
-    if outdir is not None and in_place:
-        raise InputError("-o and --in-place exclude each other")
-    if in_place:
-        for p in (src, *([Path(d) for d in dat] or [src.with_suffix(".dat")])):
-            bak = Path(str(p) + ".bak")
-            if bak.exists():
-                raise InputError(f"{bak} exists: {p.name} was probably compensated in place already "
-                                 "(compensating twice doubles the correction); restore or remove the backup first")
+    _check_destination(src, dat, outdir, in_place)
     model = ErrorModel.load(model_path)
     rob = model.robot
     if robot is not None:
@@ -132,6 +121,43 @@ def command(program, dat, lib, strict_frames, model_path, config, machine, robot
         prog.targets
     refuse_compensated([prog.path_of(d) for d in prog.shared_dats()], force=force, warn=_stderr)
     inputs = [p for p in (prog.paths["src"], prog.paths["dat"]) if p is not None]
+    _check_loaded(src, prog, outdir, inputs)
+    # the predicted MSE is only shown in the report and the JSON: skip it otherwise
+    with progress.stage("compensating"):
+        result = compensate_program(prog, model, rob, allow_skip=allow_skip, with_mse=bool(report or as_json),
+                                    progress=progress)
+
+    progress.begin("writing")
+    files = _output_files(prog, result, outdir, in_place, inputs, report)
+    files = with_manifest(files, program=prog, model_path=model_path, model=model, result=result,
+                          folder=Path(prog.paths["src"]).parent if in_place else Path(outdir))
+    atomic_write_many(files, may_replace_inputs=inputs if in_place else ())
+    progress.close()
+    for w in prog.warnings():
+        click.echo(f"postproc: warning: {w}", err=True)
+    _print_result(src, prog, model, result, files, payload_kg, verbose, as_json)
+
+
+def _check_destination(src: Path, dat, outdir, in_place: bool) -> None:
+    """Refuse a missing program, a missing or doubled destination, and an in-place run over
+    backups that show the program was compensated in place already."""
+    if not src.is_file():
+        raise InputError(f"{src}: no such program")
+    if outdir is None and not in_place:
+        raise InputError("give -o OUTDIR for the compensated program (or --in-place to overwrite it with .bak copies)")
+    if outdir is not None and in_place:
+        raise InputError("-o and --in-place exclude each other")
+    if in_place:
+        for p in (src, *([Path(d) for d in dat] or [src.with_suffix(".dat")])):
+            bak = Path(str(p) + ".bak")
+            if bak.exists():
+                raise InputError(f"{bak} exists: {p.name} was probably compensated in place already "
+                                 "(compensating twice doubles the correction); restore or remove the backup first")
+
+
+def _check_loaded(src: Path, prog, outdir, inputs) -> None:
+    """Refuse an output folder that holds an input, and a program whose targets need a data
+    list that was not found."""
     if outdir is not None:
         if not outdir.strip():
             raise InputError("-o: an empty folder name; give the folder to write the compensated program to")
@@ -143,12 +169,12 @@ def command(program, dat, lib, strict_frames, model_path, config, machine, robot
         if missing:
             raise InputError(f"{src}: no data list {src.stem}.dat beside it, and {len(missing)} targets "
                              f"({missing[0].name}, line {missing[0].motion_line}) need one: give --dat")
-    # the predicted MSE is only shown in the report and the JSON: skip it otherwise
-    with progress.stage("compensating"):
-        result = compensate_program(prog, model, rob, allow_skip=allow_skip, with_mse=bool(report or as_json),
-                                    progress=progress)
 
-    progress.begin("writing")
+
+def _output_files(prog, result, outdir, in_place: bool, inputs: list, report) -> dict:
+    """``{path: bytes}`` of everything the run writes: the program's changed documents, the
+    report, and with ``in_place`` the backups (``inputs`` grows by the shared data lists
+    written)."""
     files: dict = {}
     own = [d for d in (prog.src, prog.dat) if d is not None]
     for doc in prog.documents():
@@ -177,13 +203,10 @@ def command(program, dat, lib, strict_frames, model_path, config, machine, robot
         # the backups are part of the same all-or-nothing write
         for p in inputs:
             files[Path(str(p) + ".bak")] = Path(p).read_bytes()
-    files = with_manifest(files, program=prog, model_path=model_path, model=model, result=result,
-                          folder=Path(prog.paths["src"]).parent if in_place else Path(outdir))
-    atomic_write_many(files, may_replace_inputs=inputs if in_place else ())
-    progress.close()
-    for w in prog.warnings():
-        click.echo(f"postproc: warning: {w}", err=True)
+    return files
 
+
+def _print_result(src: Path, prog, model, result, files, payload_kg, verbose: bool, as_json: bool) -> None:
     n_not = sum(1 for r in result.reports if not r.compensated)
     if as_json:
         doc = {"program": str(src), "written": [str(p) for p in files], "compensated": result.n_compensated,
