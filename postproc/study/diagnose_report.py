@@ -179,6 +179,18 @@ def _stat_row(name, st, extra=""):
 
 def report_markdown(res) -> str:
     """The report's Markdown text (figures referenced by file name)."""
+    L = _header(res)
+    L += _simulation_section(res)
+    L += ["", "## 2. Effects", ""]
+    L += _effects_section(res)
+    L += _candidates_section(res)
+    L += _heldout_section(res)
+    L += _calibration_section(res)
+    return "\n".join(L)
+
+
+def _header(res) -> list[str]:
+    """Title, data, the cause and its estimate, the notes."""
     L = ["# Diagnosis of non-geometric errors", ""]
     i = res.info
     L += [f"Robot {i['robot']}; training `{i['train_file']}` ({i['n_train']} points), held-out "
@@ -200,11 +212,16 @@ def report_markdown(res) -> str:
     L.append("")
     for n in res.notes:
         L.append(f"> note: {n}")
-    L += ["", "## 1. What the simulation promises and what the measurements give", ""]
+    return L
+
+
+def _simulation_section(res) -> list[str]:
+    """Section 1: what the simulation promises against the measured kriging, and the noise floors."""
+    L = ["", "## 1. What the simulation promises and what the measurements give", ""]
     s = res.simulation
     rep = res.repeatability
     L.append(f"The calibrated geometry taken as the truth and the nominal table as the model "
-             f"(noise-free, the paper's section 2.3, {s.get('n_sites', i['n_train'])} training configurations): "
+             f"(noise-free, the paper's section 2.3, {s.get('n_sites', res.info['n_train'])} training configurations): "
              f"best correlation **{s['best_corr']}**, held-out mean "
              f"{_f(s['heldout']['mean_mm'])} mm. Kriging on the measured errors (the paper's approach): best "
              f"**{s['measured_best_corr']}**, held-out mean {_f(s['measured_heldout']['mean_mm'])} mm: what it loses "
@@ -230,9 +247,12 @@ def report_markdown(res) -> str:
         L.append(f"| {r['corr']} | {_f(r['cv_mean_mm'])} | {_f(r['heldout']['mean_mm'])} | "
                  f"{_f(r['heldout']['max_mm'])} | {_f(m.get('cv_mean_mm'))} | {_f(mh.get('mean_mm'))} | "
                  f"{_f(mh.get('max_mm'))} |")
-    L += ["", "## 2. Effects", ""]
-    L += _effects_section(res)
-    L += ["", "### Every candidate alone on top of the geometry", "",
+    return L
+
+
+def _candidates_section(res) -> list[str]:
+    """Every candidate alone on top of the geometry, and the figures."""
+    L = ["", "### Every candidate alone on top of the geometry", "",
           f"Each candidate fitted jointly with the {res.null['n_geometry_parameters']} identifiable geometry "
           f"parameters on {res.null['n_obs']} coordinates (residual σ {_f(res.null['sigma_mm'])} mm). criterion = "
           f"ΔBIC + 2·ln(families × hypotheses in the family); an effect needs criterion < −{_f(res.evidence.get('margin', 10), 0)} "
@@ -256,7 +276,12 @@ def report_markdown(res) -> str:
                  f"{100 * c['cv_gain']:+.2f} % | {_f(c['detectable_min'])} |")
     L += ["", "![periodogram](periodogram.png)", "", "![cyclic errors](cyclic_errors.png)", "",
           "![residual vs torque](residual_vs_torque.png)", "", "![residual vs time](residual_vs_time.png)", ""]
-    L += ["## 3. Held-out points", "", "| model | mean, mm | max, mm | std, mm | |", "|---|---|---|---|---|"]
+    return L
+
+
+def _heldout_section(res) -> list[str]:
+    """Section 3: the held-out table of every model."""
+    L = ["## 3. Held-out points", "", "| model | mean, mm | max, mm | std, mm | |", "|---|---|---|---|---|"]
     h = res.heldout
     L.append(_stat_row("uncompensated (nominal)", h["uncompensated"]))
     L.append(_stat_row("kriging (paper)", h["kriging"], h["kriging"].get("corr", "")))
@@ -265,13 +290,18 @@ def report_markdown(res) -> str:
     L.append(_stat_row("extended (physics + kriging)", h["extended"], h["extended"].get("corr", "")))
     L += ["", f"Extended model against the paper's kriging: {100 * h['gain_over_kriging']:+.1f} % of the mean "
           f"error ({_f(h['gain_over_kriging_mm'])} mm).", ""]
+    return L
+
+
+def _calibration_section(res) -> list[str]:
+    """The calibration the study started from."""
     c = res.calibration
-    L += ["## Calibration", "", f"{c['n_parameters']} parameters fitted ({', '.join(c['parameters'])}); fixed as "
+    L = ["## Calibration", "", f"{c['n_parameters']} parameters fitted ({', '.join(c['parameters'])}); fixed as "
           f"unidentifiable: {', '.join(c['fixed']) or 'none'}; condition {c['condition']:.0f}; training residual "
           f"mean {_f(c['train']['mean_mm'])} mm, σ {_f(c['sigma_mm'])} mm per coordinate.", ""]
     L += ["Robot descriptions whose actual table is the seed's Table 1 use the printed (rounded) values "
           "(DESIGN.md); the calibration here starts from the nominal table and never reads it.", ""]
-    return "\n".join(L)
+    return L
 
 
 def _payload_text(p) -> str:
