@@ -5,6 +5,14 @@ likelihood, in ``log theta`` (and ``log eta`` for an estimated nugget; the ``exp
 is searched directly in its bounds).  Starts are deterministic: an isotropic screen of a few
 ``theta`` (and nugget) values, objective only, and L-BFGS-B from the best ``n_starts`` of them.
 
+The last refinement on many sites from a warm start (coarse levels' optimum, or a
+``start``) is where the time goes: every evaluation is a full-size factorisation and
+inverse.  It runs in parameters scaled by the curvature of the objective on a 500-site
+subset (:func:`curvature_scale`), so that L-BFGS-B's first steps have the right length in
+every parameter, and stops once an iteration gains less than :data:`FINAL_LOGLIK_TOL` in
+log-likelihood.  On Series C of the UR10 set (2,218 sites) that took the expg finalist from
+21 to 10 evaluations, ending at a slightly higher likelihood.
+
 Reference: :func:`boxmin`, a port of DACE's derivative-free pattern search (``boxmin``,
 ``start``/``explore``/``move``) working multiplicatively on the positive parameters.
 """

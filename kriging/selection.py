@@ -23,8 +23,9 @@ full-size evaluations of one:
 
 Models are fitted two at a time (threads; LAPACK and numpy release the GIL) when two sets
 of dense matrices fit in :data:`kriging.scaling.DENSE_MEMORY`, in the screen as among the
-finalists; expg waits for exp or gauss only when one of them is a finalist (Series C, 2,218
-sites: the selection's critical path from 41 to ~23 CPU seconds, the same models chosen).
+finalists; expg waits for exp or gauss only when one of them is a finalist.  A finalist's
+nugget is re-screened on all sites (:func:`kriging.optimize.rescreen`) only when the screen
+judged it on fewer than a third of them.
 
 The ranking keeps every row (the screened ones marked ``stage='screen'``); the best row
 is the selection.  :func:`select` returns the fitted models, so a caller can predict with
