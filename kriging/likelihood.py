@@ -273,6 +273,11 @@ class Likelihood:
 
         return work
 
+    def drop_scratch(self) -> None:
+        """Free the scratch arrays of every thread (O(m^2 n)), once a search is over: a GLS
+        state may keep this likelihood alive long after (its condition estimate)."""
+        self._scratch = threading.local()
+
     # ----------------------------------------------------------------------------------
     def corr_pairs(self, theta, want_jac=False):
         """Correlations of all site pairs (i > j, row-major lower triangle) and Jacobian."""

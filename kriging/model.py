@@ -489,7 +489,10 @@ class Kriging:
         if self.optimize:
             self._fit_groups(S[sub], Yn[sub], F[sub], groups, n, estimate, base_nugget, theta_user,
                              isotropic, lo, hi, eb)
-            at = [(st.theta, st.eta, st) for st in self.states_]
+            # the subset's states only where the 'local' method uses them: their O(s^2 n)
+            # pairs must not stay in memory through the solve on all sites
+            at = [(st.theta, st.eta, st if method == "local" else None) for st in self.states_]
+            self.states_ = None
             v = ml_subset(m, RESCREEN_SIZE, seed=1)
             if len(v) >= RESCREEN_RATIO * len(sub) and self.optimizer == "lbfgsb":
                 # the subset cannot see the nugget: re-screen it on more sites
@@ -499,6 +502,7 @@ class Kriging:
                 self.nugget_sites_ = len(v)
                 if len(v) == m:      # the solve below on the same sites: R is reused
                     solvers = [obj.solve for obj in objs]
+                del objs             # else their R (RESCREEN_SIZE^2) is not needed any more
         else:
             self.groups_, self.optim_, self.at_bounds_ = groups, [], []
             self.n_evals_ = self.n_evals_coarse_ = 0
@@ -583,6 +587,8 @@ class Kriging:
                 st = lik.state(res.theta, res.eta)
             except SingularMatrixError as e:  # pragma: no cover - optimiser returns finite
                 raise FitError(f"optimum is numerically singular: {e}") from e
+            finally:
+                lik.drop_scratch()
             return st, res, glo
 
         if len(groups) > 1:
