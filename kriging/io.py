@@ -19,6 +19,8 @@ File layout (format ``"kriging-model"``, version :data:`FORMAT_VERSION`)::
     ml_sites        (s,)                             sites of the likelihood search
     g{k}_local_scale g{k}_local_centres g{k}_local_neighbors g{k}_local_alpha
     g{k}_local_delta                                 the local predictor, when it is used
+    g{k}_local_flags  (2,) bool                      its ``denoised`` and ``single`` (absent in
+                                                     older files: both False)
 
 Nothing executable is stored.  A trend callable is stored by its registered name
 (:func:`kriging.register_trend`); saving a model with an unregistered callable raises
@@ -145,6 +147,7 @@ def save(model: Kriging, path, metadata: dict | None = None) -> None:
             for name in ("scale", "centres", "neighbors", "alpha"):
                 arrays[f"g{k}_local_{name}"] = getattr(lp, name)
             arrays[f"g{k}_local_delta"] = np.array(lp.delta)
+            arrays[f"g{k}_local_flags"] = np.array([lp.denoised, lp.single])
         arrays[f"g{k}_eta"] = np.array(st.eta)
         arrays[f"g{k}_logdet"] = np.array(st.logdet)
         arrays[f"g{k}_objective"] = np.array(st.objective)
@@ -327,10 +330,13 @@ def _load(z, path) -> Kriging:
             alpha = _arr(z, f"g{k}_local_alpha", path, shape=(nbr.shape[0], nbr.shape[1], pg))
             if nbr.size and (nbr.min() < 0 or nbr.max() >= m or cen.min() < 0 or cen.max() >= m):
                 raise ModelFileError(f"{path}: corrupt model file (group {k}: local indices)")
+            flags = opt(f"g{k}_local_flags", (2,))
+            denoised, single = (False, False) if flags is None else map(bool, flags)
             local.append(LocalPredictor(model.corr, st.theta, st.eta, S,
                                         _arr(z, f"g{k}_local_scale", path, shape=(n,)),
                                         cen.astype(np.int64), nbr.astype(np.int64), alpha,
-                                        float(_arr(z, f"g{k}_local_delta", path, shape=()))))
+                                        float(_arr(z, f"g{k}_local_delta", path, shape=())),
+                                        denoised=denoised, single=single))
     if method == "local" and len(local) != len(groups):
         raise ModelFileError(f"{path}: corrupt model file (local model without its neighbourhoods)")
     model.groups_ = groups

@@ -508,12 +508,15 @@ class Kriging:
         return th, e, None
 
     def _build_local(self):
-        """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`)."""
+        """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`):
+        interpolating the exact predictor where there is a global solve; float32 correlations
+        where their rounding stays below a quarter of what :meth:`local_check` allows."""
         n = self.n_features_in_
         self.local_ = [
             LocalPredictor.build(self.corr, st.theta, st.eta, self.S_, self.F_, self.Y_[:, g], st.beta,
                                  scale=metric_scale(self.corr, st.theta, n),
-                                 n_neighbors=self.n_neighbors or N_NEIGHBORS)
+                                 n_neighbors=self.n_neighbors or N_NEIGHBORS, gamma=st.gamma,
+                                 tol=0.25 * LOCAL_TOLERANCE * np.sqrt(st.eta * st.sigma2))
             for g, st in zip(self.groups_, self.states_)]
 
     def _fit_groups(self, S, Yn, F, groups, n, estimate, base_nugget, theta_user, isotropic,
