@@ -18,6 +18,7 @@ Rows:
 Peers are benchmark-only dependencies (pip install scikit-learn smt).  Usage::
 
     python benchmarks/bench_kriging.py [--quick] [--no-smt] [--smt-timeout 300]
+    python benchmarks/bench_kriging.py --sections predict --model seriesA.npz   # prediction table
 """
 
 from __future__ import annotations
@@ -138,7 +139,10 @@ def main(argv=None):
     ap.add_argument("--smt-outputs", type=int, default=1, help="outputs SMT fits (it is slow)")
     ap.add_argument("--sections", default="small,scaling,real",
                     help="comma-separated: small (m = 500 reference), scaling (m = 500 ... 50,000), "
-                         "real (UR10 series through postproc, needs --ur10)")
+                         "real (UR10 series through postproc, needs --ur10; ends with the prediction "
+                         "table of the full Series A model), predict (that table for --model)")
+    ap.add_argument("--model", help="predict section: a model file from `postproc fit` (e.g. Series A's)")
+    ap.add_argument("--heldout", help="predict section: its held-out CSV (default: the UR10 Series A one)")
     ap.add_argument("--scaling-sizes", default="500,2000,8000,30000,50000")
     ap.add_argument("--ur10", default="/work/shared/datasets/ur10_ipa",
                     help="folder of the UR10 IPA series (seriesA_grid_*.csv, seriesC_random_*.csv, ur10.toml)")
@@ -153,6 +157,12 @@ def main(argv=None):
         scaling(args)
     if "real" in sections:
         real(args)
+    if "predict" in sections:
+        if not args.model:
+            ap.error("the predict section needs --model")
+        held = args.heldout or os.path.join(args.ur10, "seriesA_grid_heldout.csv")
+        with tempfile.TemporaryDirectory() as tmp:
+            prediction_table(args.model, held, tmp)
 
 
 def small(args):
@@ -422,6 +432,49 @@ def real(args):
                                      f"thread{'s' if threads > 1 else ''} ({ch['chol_s']:.1f} s, same run)")
                 print(f"{series + (f' {size}-row subsample' if size else f' train ({n})'):<44}{wall:>8.1f}{cpu:>7.1f}{rss:>9.0f}"
                       f"{_heldout_mean(model, held):>18.4f}  {note}", flush=True)
+                if series == "seriesA_grid" and size is None:
+                    prediction_table(model, held, tmp)
+
+
+#: Neighbourhood sizes of the local predictor's rows in :func:`prediction_table`.
+PREDICT_NEIGHBORS = (256, 384, 512, 1024)
+
+
+def prediction_table(model_path, held, tmp):
+    """Prediction rate of a fitted model with the exact predictor and the local one at a few
+    neighbourhood sizes, in one run: points/s (wall, 2 threads) and per CPU s, the local
+    predictor's check against the exact one (RMS difference / noise SD per output, at
+    midpoints between neighbouring sites; ``predictor='auto'`` needs <= LOCAL_TOLERANCE) and
+    the held-out mean through ``postproc validate``.  Points: the model's sites, perturbed."""
+    from kriging.scaling import LOCAL_TOLERANCE
+    base = kriging.load(model_path)
+    X = base.X_mean_ + base.X_std_ * base.S_
+    rng = np.random.default_rng(5)
+    Xp = X[rng.integers(0, len(X), N_RATE)] + rng.normal(0.0, 0.01, (N_RATE, X.shape[1])) * base.X_std_
+    print(f"\nprediction, {os.path.basename(model_path)} ({len(X):,} sites); {N_RATE:,} points near the sites "
+          f"(exact: 5,000); check: RMS(local - exact) / noise SD at midpoints, 'auto' uses local <= {LOCAL_TOLERANCE}")
+    print(f"{'predictor':<22}{'build s':>8}{'points/s':>10}{'/CPU s':>9}{'check rms/noise':>22}{'held-out mean mm':>18}")
+    for L in (None,) + PREDICT_NEIGHBORS:
+        k = kriging.load(model_path)
+        k.predictor, k.n_neighbors = ("exact", None) if L is None else ("local", L)
+        t = time.perf_counter()
+        k.predict(Xp[:10])                       # builds the local predictor
+        build = time.perf_counter() - t
+        pts = Xp[:5000] if L is None else Xp
+        best = (float("inf"), 0.0)
+        for _ in range(1 if L is None else 2):
+            t, c = time.perf_counter(), time.process_time()
+            k.predict(pts)
+            best = min(best, (time.perf_counter() - t, time.process_time() - c))
+        chk = "-"
+        if L is not None:
+            ch = k.local_check()
+            chk = " ".join(f"{r / s:.3f}" for r, s in zip(ch["rms"], ch["noise_sd"]))
+        path = os.path.join(tmp, f"predict_{L}.npz")
+        k.save(path, metadata=k.metadata_)
+        name = "exact" if L is None else f"local, {L} neighbours" + (" (f32)" if k.local_[0].single else "")
+        print(f"{name:<22}{build if L else 0.0:>8.1f}{len(pts) / best[0]:>10,.0f}{len(pts) / best[1]:>9,.0f}"
+              f"{chk:>22}{_heldout_mean(path, held):>18.4f}", flush=True)
 
 
 if __name__ == "__main__":
