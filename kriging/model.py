@@ -59,7 +59,7 @@ from scipy.spatial import cKDTree
 from .correlation import CORRELATIONS, expand_theta, n_theta
 from .crosscorr import CrossCorrelation, blas_single_thread
 from .errors import FitError, SingularMatrixError
-from .likelihood import DEFAULT_NUGGET, GLSState, Likelihood, exact_objective, gls_solve
+from .likelihood import DEFAULT_NUGGET, ExactObjective, GLSState, Likelihood, gls_solve
 from .local import N_NEIGHBORS, LocalPredictor, metric_scale
 from .optimize import RESCREEN_RATIO, ParamSpace, conditioning_floor, maximize_likelihood, rescreen
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
@@ -227,6 +227,11 @@ class Kriging:
         A warm start: one L-BFGS-B run on the search sites from the best of them (the first
         with its nugget re-screened), without the screen and the coarse levels (e.g. from
         an optimum found on a subset).  ``nugget`` is used only with ``nugget='estimate'``.
+    rescreen_start : bool
+        Re-screen the nugget (and the expg exponent) of ``start`` on the search sites
+        before refining it (default True; see :func:`kriging.optimize.rescreen`).  False
+        when the start was already re-screened at about this density of sites, as
+        :func:`kriging.select` does for its finalists.
 
     Attributes
     ----------
@@ -243,6 +248,8 @@ class Kriging:
     at_bounds_ : list[str]        parameters that ended on a search bound
     method_ : str                 the method used ('auto' resolved)
     ml_sites_ : ndarray           indices of the sites the likelihood search used
+    nugget_sites_ : int           sites the nugget was last judged on: the search's, or more
+                                  when the 'subset' method re-screened it
     """
 
     def __init__(self, corr: str = "gauss", regr: int = 1, theta=None, optimize: bool = True,
@@ -251,7 +258,7 @@ class Kriging:
                  theta_per_output: bool = False, optimizer: str = "lbfgsb",
                  n_starts: int | None = None, n_jobs: int | None = None, coarse: bool = True,
                  method: str = "auto", subset_size: int | None = None, predictor: str = "auto",
-                 n_neighbors: int | None = None, start=None):
+                 n_neighbors: int | None = None, start=None, rescreen_start: bool = True):
         self.corr = corr
         self.regr = regr
         self.theta = theta
@@ -271,12 +278,14 @@ class Kriging:
         self.predictor = predictor
         self.n_neighbors = n_neighbors
         self.start = start
+        self.rescreen_start = rescreen_start
 
     # ------------------------------------------------------------------------------ params
     def get_params(self, deep: bool = True) -> dict:
         keys = ("corr", "regr", "theta", "optimize", "nugget", "trend", "theta_bounds",
                 "power_bounds", "nugget_bounds", "theta_per_output", "optimizer", "n_starts",
-                "n_jobs", "coarse", "method", "subset_size", "predictor", "n_neighbors", "start")
+                "n_jobs", "coarse", "method", "subset_size", "predictor", "n_neighbors", "start",
+                "rescreen_start")
         return {k: getattr(self, k) for k in keys}
 
     def set_params(self, **params):
@@ -456,6 +465,7 @@ class Kriging:
         with blas_single_thread():
             if method == "exact":
                 self.ml_sites_ = np.arange(m)
+                self.nugget_sites_ = m
                 self._fit_groups(S, Yn, F, *args)
             else:
                 self._fit_large(S, Yn, F, method, *args)
@@ -474,6 +484,8 @@ class Kriging:
         m = S.shape[0]
         sub = ml_subset(m, self.subset_size or SUBSET_SIZE)
         self.ml_sites_ = sub
+        self.nugget_sites_ = len(sub)
+        solvers = [lambda th, eta, g=g: gls_solve(S, Yn[:, g], F, self.corr, th, eta) for g in groups]
         if self.optimize:
             self._fit_groups(S[sub], Yn[sub], F[sub], groups, n, estimate, base_nugget, theta_user,
                              isotropic, lo, hi, eb)
@@ -481,17 +493,21 @@ class Kriging:
             v = ml_subset(m, RESCREEN_SIZE, seed=1)
             if len(v) >= RESCREEN_RATIO * len(sub) and self.optimizer == "lbfgsb":
                 # the subset cannot see the nugget: re-screen it on more sites
-                at = [self._rescreen(S[v], Yn[np.ix_(v, g)], F[v], res.space, th, eta)
-                      for g, (th, eta, _), res in zip(groups, at, self.optim_)]
+                objs = [ExactObjective(S[v], Yn[np.ix_(v, g)], F[v], self.corr) for g in groups]
+                at = [self._rescreen(obj, res.space, th, eta)
+                      for obj, (th, eta, _), res in zip(objs, at, self.optim_)]
+                self.nugget_sites_ = len(v)
+                if len(v) == m:      # the solve below on the same sites: R is reused
+                    solvers = [obj.solve for obj in objs]
         else:
             self.groups_, self.optim_, self.at_bounds_ = groups, [], []
             self.n_evals_ = self.n_evals_coarse_ = 0
             self.theta_lower_ = lo
             at = [(theta_user, base_nugget, None)] * len(groups)
         states = []
-        for g, (th, eta, st_sub) in zip(groups, at):
+        for g, (th, eta, st_sub), solve in zip(groups, at, solvers):
             if method == "subset":
-                states.append(gls_solve(S, Yn[:, g], F, self.corr, th, eta))
+                states.append(solve(th, eta))
                 continue
             if st_sub is None:
                 st_sub = gls_solve(S[sub], Yn[np.ix_(sub, g)], F[sub], self.corr, th, eta)
@@ -500,10 +516,11 @@ class Kriging:
                                    logdet=st_sub.logdet, objective=st_sub.objective))
         self.states_ = states
 
-    def _rescreen(self, S, Y, F, space, theta, eta):
+    def _rescreen(self, objective, space, theta, eta):
         """:func:`kriging.optimize.rescreen` of ``(theta, eta)`` judged by the exact likelihood
-        on the sites ``S``; returns ``(theta, eta, None)``."""
-        x, _ = rescreen(space, space.pack(theta, eta), exact_objective(S, Y, F, self.corr))
+        ``objective`` (an :class:`~kriging.likelihood.ExactObjective`); returns
+        ``(theta, eta, None)``."""
+        x, _ = rescreen(space, space.pack(theta, eta), objective)
         th, e = space.unpack(x)
         return th, e, None
 
@@ -562,7 +579,8 @@ class Kriging:
                       for c, b in zip(levels, cbases)] or None
             res = maximize_likelihood(lik, space, theta0=start, n_starts=n_starts,
                                       optimizer=self.optimizer, parallel=parallel, coarse=coarse,
-                                      direct=self.start is not None)
+                                      direct=self.start is not None,
+                                      rescreen_start=self.rescreen_start)
             res.space = space
             try:
                 st = lik.state(res.theta, res.eta)
