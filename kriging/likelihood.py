@@ -39,6 +39,7 @@ from scipy.linalg import blas, lapack, solve_triangular
 
 from .correlation import _eval, _value_and_contractor
 from .errors import SingularMatrixError
+from .lapack import potrf_lower, potri_lower
 
 __all__ = ["GLSState", "Likelihood", "DEFAULT_NUGGET", "gls_state", "gls_solve", "correlation_matrix",
            "mean_log", "ExactObjective"]
@@ -102,7 +103,7 @@ def gls_state(A, F, Y, theta, eta, corr, anorm_func=None, fcond=None) -> GLSStat
     Raises :class:`SingularMatrixError` if ``A`` is not positive definite.
     """
     theta = np.asarray(theta, dtype=float)
-    C, info = lapack.dpotrf(A, lower=1, clean=1, overwrite_a=1)
+    C, info = potrf_lower(A)
     if info != 0:
         raise SingularMatrixError(
             f"correlation matrix R is not positive definite (Cholesky failed at column "
@@ -338,7 +339,7 @@ class Likelihood:
         # the inverse in a reused array (the state keeps its factor C)
         Rinv = work("Rinv", (m, m), order="F")
         Rinv[...] = st.C
-        Rinv, info = lapack.dpotri(Rinv, lower=1, overwrite_c=1)
+        Rinv, info = potri_lower(Rinv)
         if info != 0:
             raise SingularMatrixError("inversion of R from its Cholesky factor failed")
         a = self._active(st.sigma2)

@@ -17,9 +17,10 @@ whole fit per fold for an honest estimate including the parameter search).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack, solve_triangular
+from scipy.linalg import solve_triangular
 
 from .crosscorr import blas_single_thread
+from .lapack import trtri_lower
 from .model import Kriging
 
 __all__ = ["loo_residuals", "kfold_residuals", "error_stats", "fold_indices"]
@@ -27,7 +28,7 @@ __all__ = ["loo_residuals", "kfold_residuals", "error_stats", "fold_indices"]
 
 def _inverse_factor(C) -> np.ndarray:
     """``C^-1`` of the lower-triangular factor (one m x m copy, ~m^3/3 flops)."""
-    Ci, info = lapack.dtrtri(C, lower=1)
+    Ci, info = trtri_lower(C)
     if info != 0:  # pragma: no cover - C came from a successful Cholesky
         raise np.linalg.LinAlgError("inverse of the Cholesky factor failed")
     return Ci
