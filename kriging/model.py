@@ -61,6 +61,7 @@ from .crosscorr import CrossCorrelation, blas_single_thread
 from .errors import FitError, SingularMatrixError
 from .likelihood import DEFAULT_NUGGET, ExactObjective, GLSState, Likelihood, gls_solve
 from .local import N_NEIGHBORS, LocalPredictor, metric_scale
+from .memory import release_free_memory
 from .optimize import RESCREEN_RATIO, ParamSpace, conditioning_floor, maximize_likelihood, rescreen
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
 from .scaling import (LOCAL_TOLERANCE, METHODS, PREDICT_EXACT_MAX, PREDICTORS, RESCREEN_SIZE, SUBSET_SIZE, ml_subset,
@@ -508,6 +509,7 @@ class Kriging:
             self.n_evals_ = self.n_evals_coarse_ = 0
             self.theta_lower_ = lo
             at = [(theta_user, base_nugget, None)] * len(groups)
+        release_free_memory()    # the search's freed arrays, before the m x m matrices
         states = []
         for g, (th, eta, st_sub), solve in zip(groups, at, solvers):
             if method == "subset":

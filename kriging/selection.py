@@ -43,6 +43,7 @@ import numpy as np
 
 from .correlation import CORRELATIONS
 from .crosscorr import blas_single_thread
+from .memory import release_free_memory
 from .model import Kriging
 from .optimize import RESCREEN_RATIO
 from .scaling import DENSE_MEMORY, ml_subset
@@ -128,6 +129,7 @@ def _fit_row(corr, X, Y, cv, seed, stage, params):
                stage=stage, n_cv=int(X.shape[0]))
     if X.shape[0] > FACTORS_KEPT_MAX:
         mdl.drop_factors()      # m^2 each; recomputed if ever needed (MSE, cross-validation)
+        release_free_memory()   # before the next model's m^2 matrices
     return row, mdl, r
 
 
