@@ -237,106 +237,26 @@ def load(path) -> Kriging:
 
 
 def _load(z, path) -> Kriging:
-    fmt = _text(z, "format", path) if "format" in z else None
-    if fmt != FORMAT:
-        raise ModelFileError(f"{path}: not a kriging model file (format {fmt!r}, expected {FORMAT!r})")
-    ver = _arr(z, "format_version", path, shape=())
-    if int(ver) != ver or int(ver) < 1:
-        raise ModelFileError(f"{path}: invalid format version {ver!r}")
-    if int(ver) > FORMAT_VERSION:
-        raise ModelFileError(f"{path}: format version {int(ver)} is newer than this reader "
-                             f"({FORMAT_VERSION}); upgrade the kriging package")
-    try:
-        params = json.loads(_text(z, "params", path))
-        info = json.loads(_text(z, "info", path))
-        metadata = json.loads(_text(z, "metadata", path))
-    except json.JSONDecodeError as e:
-        raise ModelFileError(f"{path}: corrupt model file (bad JSON: {e})") from None
-    if not isinstance(params, dict) or not isinstance(info, dict) or not isinstance(metadata, dict):
-        raise ModelFileError(f"{path}: corrupt model file (params/info/metadata are not objects)")
-    if params.get("trend") is not None:
-        try:
-            get_trend(params["trend"])
-        except KeyError as e:
-            raise ModelFileError(f"{path}: model uses trend {params['trend']!r}, which is not "
-                                 f"registered in this process: {e.args[0]}") from None
-    for key in ("theta_bounds", "power_bounds", "nugget_bounds"):
-        if isinstance(params.get(key), list):
-            params[key] = tuple(params[key])
-    try:
-        model = Kriging(**params)
-        model._check_params()
-    except (TypeError, ValueError) as e:
-        raise ModelFileError(f"{path}: corrupt model file (parameters: {e})") from None
-
-    S = _arr(z, "S", path, ndim=2)
+    params, info, metadata = _documents(z, path)
+    model = _unfitted(params, path)
+    S, Y, F = _data(z, path, model)
     m, n = S.shape
-    Y = _arr(z, "Y", path, ndim=2)
-    if Y.shape[0] != m:
-        raise ModelFileError(f"{path}: corrupt model file (S has {m} rows, Y {Y.shape[0]})")
-    p = Y.shape[1]
-    F = _arr(z, "F", path, ndim=2)
-    if F.shape[0] != m:
-        raise ModelFileError(f"{path}: corrupt model file (F has {F.shape[0]} rows, expected {m})")
-    q = F.shape[1]
-    model.X_mean_ = _arr(z, "X_mean", path, shape=(n,))
-    model.X_std_ = _arr(z, "X_std", path, shape=(n,))
-    model.Y_mean_ = _arr(z, "Y_mean", path, shape=(p,))
-    model.Y_std_ = _arr(z, "Y_std", path, shape=(p,))
-    if np.any(model.X_std_ <= 0) or np.any(model.Y_std_ <= 0):
-        raise ModelFileError(f"{path}: corrupt model file (non-positive scale)")
-    model.S_, model.Y_, model.F_ = S, Y, F
-    model.n_features_in_, model.n_outputs_ = n, p
-    if model.trend is not None:
-        model.trend_scale_ = _arr(z, "trend_scale", path, ndim=1)
+    p, q = Y.shape[1], F.shape[1]
     groups = info.get("groups")
     if (not isinstance(groups, list) or not groups or
             sorted(j for g in groups for j in g) != list(range(p))):
         raise ModelFileError(f"{path}: corrupt model file (output groups {groups!r})")
-    from .correlation import n_theta
-    nth = n_theta(model.corr, n)
     method = info.get("method", "exact")
     if method not in ("exact", "subset", "local"):
         raise ModelFileError(f"{path}: corrupt model file (method {method!r})")
-
-    def opt(key, shape):
-        return _arr(z, key, path, shape=shape) if key in z else None
-
+    from .correlation import n_theta
+    nth = n_theta(model.corr, n)
     states, local = [], []
     for k, g in enumerate(groups):
-        pg = len(g)
-        st = GLSState(
-            theta=_arr(z, f"g{k}_theta", path, shape=(nth,)),
-            eta=float(_arr(z, f"g{k}_eta", path, shape=())),
-            C=opt(f"g{k}_C", (m, m)), Ft=opt(f"g{k}_Ft", (m, q)), G=opt(f"g{k}_G", (q, q)),
-            beta=_arr(z, f"g{k}_beta", path, shape=(q, pg)),
-            gamma=opt(f"g{k}_gamma", (m, pg)),
-            sigma2=_arr(z, f"g{k}_sigma2", path, shape=(pg,)),
-            logdet=float(_arr(z, f"g{k}_logdet", path, shape=())),
-            objective=float(_arr(z, f"g{k}_objective", path, shape=())),
-        )
-        if (st.gamma is None) != (method == "local") or len({st.C is None, st.Ft is None, st.G is None}) > 1:
-            raise ModelFileError(f"{path}: corrupt model file (group {k}: missing arrays)")
-        if st.C is not None:
-            if np.any(np.diag(st.C) <= 0):
-                raise ModelFileError(f"{path}: corrupt model file (group {k} factors invalid)")
-            st.C = np.asfortranarray(st.C)
-        if np.any(st.sigma2 < 0):
-            raise ModelFileError(f"{path}: corrupt model file (group {k} variances invalid)")
+        st = _group_state(z, path, k, len(g), m, q, nth, method)
         states.append(st)
         if f"g{k}_local_centres" in z:
-            nbr = _arr(z, f"g{k}_local_neighbors", path, ndim=2)
-            cen = _arr(z, f"g{k}_local_centres", path, shape=(nbr.shape[0],))
-            alpha = _arr(z, f"g{k}_local_alpha", path, shape=(nbr.shape[0], nbr.shape[1], pg))
-            if nbr.size and (nbr.min() < 0 or nbr.max() >= m or cen.min() < 0 or cen.max() >= m):
-                raise ModelFileError(f"{path}: corrupt model file (group {k}: local indices)")
-            flags = opt(f"g{k}_local_flags", (2,))
-            denoised, single = (False, False) if flags is None else map(bool, flags)
-            local.append(LocalPredictor(model.corr, st.theta, st.eta, S,
-                                        _arr(z, f"g{k}_local_scale", path, shape=(n,)),
-                                        cen.astype(np.int64), nbr.astype(np.int64), alpha,
-                                        float(_arr(z, f"g{k}_local_delta", path, shape=())),
-                                        denoised=denoised, single=single))
+            local.append(_local_predictor(z, path, k, len(g), model.corr, st, S))
     if method == "local" and len(local) != len(groups):
         raise ModelFileError(f"{path}: corrupt model file (local model without its neighbourhoods)")
     model.groups_ = groups
@@ -356,3 +276,111 @@ def _load(z, path) -> Kriging:
     model._collect()
     model.metadata_ = metadata
     return model
+
+
+def _documents(z, path) -> tuple[dict, dict, dict]:
+    """The format check and the JSON documents ``params``, ``info``, ``metadata``."""
+    fmt = _text(z, "format", path) if "format" in z else None
+    if fmt != FORMAT:
+        raise ModelFileError(f"{path}: not a kriging model file (format {fmt!r}, expected {FORMAT!r})")
+    ver = _arr(z, "format_version", path, shape=())
+    if int(ver) != ver or int(ver) < 1:
+        raise ModelFileError(f"{path}: invalid format version {ver!r}")
+    if int(ver) > FORMAT_VERSION:
+        raise ModelFileError(f"{path}: format version {int(ver)} is newer than this reader "
+                             f"({FORMAT_VERSION}); upgrade the kriging package")
+    try:
+        params = json.loads(_text(z, "params", path))
+        info = json.loads(_text(z, "info", path))
+        metadata = json.loads(_text(z, "metadata", path))
+    except json.JSONDecodeError as e:
+        raise ModelFileError(f"{path}: corrupt model file (bad JSON: {e})") from None
+    if not isinstance(params, dict) or not isinstance(info, dict) or not isinstance(metadata, dict):
+        raise ModelFileError(f"{path}: corrupt model file (params/info/metadata are not objects)")
+    return params, info, metadata
+
+
+def _unfitted(params: dict, path) -> Kriging:
+    """The estimator with the saved constructor parameters (a trend must be registered)."""
+    if params.get("trend") is not None:
+        try:
+            get_trend(params["trend"])
+        except KeyError as e:
+            raise ModelFileError(f"{path}: model uses trend {params['trend']!r}, which is not "
+                                 f"registered in this process: {e.args[0]}") from None
+    for key in ("theta_bounds", "power_bounds", "nugget_bounds"):
+        if isinstance(params.get(key), list):
+            params[key] = tuple(params[key])
+    try:
+        model = Kriging(**params)
+        model._check_params()
+    except (TypeError, ValueError) as e:
+        raise ModelFileError(f"{path}: corrupt model file (parameters: {e})") from None
+    return model
+
+
+def _data(z, path, model: Kriging):
+    """Normalised sites, outputs and regression matrix ``(S, Y, F)``, set on ``model`` with
+    the normalisation."""
+    S = _arr(z, "S", path, ndim=2)
+    m, n = S.shape
+    Y = _arr(z, "Y", path, ndim=2)
+    if Y.shape[0] != m:
+        raise ModelFileError(f"{path}: corrupt model file (S has {m} rows, Y {Y.shape[0]})")
+    p = Y.shape[1]
+    F = _arr(z, "F", path, ndim=2)
+    if F.shape[0] != m:
+        raise ModelFileError(f"{path}: corrupt model file (F has {F.shape[0]} rows, expected {m})")
+    model.X_mean_ = _arr(z, "X_mean", path, shape=(n,))
+    model.X_std_ = _arr(z, "X_std", path, shape=(n,))
+    model.Y_mean_ = _arr(z, "Y_mean", path, shape=(p,))
+    model.Y_std_ = _arr(z, "Y_std", path, shape=(p,))
+    if np.any(model.X_std_ <= 0) or np.any(model.Y_std_ <= 0):
+        raise ModelFileError(f"{path}: corrupt model file (non-positive scale)")
+    model.S_, model.Y_, model.F_ = S, Y, F
+    model.n_features_in_, model.n_outputs_ = n, p
+    if model.trend is not None:
+        model.trend_scale_ = _arr(z, "trend_scale", path, ndim=1)
+    return S, Y, F
+
+
+def _group_state(z, path, k: int, pg: int, m: int, q: int, nth: int, method: str) -> GLSState:
+    """The GLS state of output group ``k`` (``pg`` outputs); factors are optional."""
+    def opt(key, shape):
+        return _arr(z, key, path, shape=shape) if key in z else None
+
+    st = GLSState(
+        theta=_arr(z, f"g{k}_theta", path, shape=(nth,)),
+        eta=float(_arr(z, f"g{k}_eta", path, shape=())),
+        C=opt(f"g{k}_C", (m, m)), Ft=opt(f"g{k}_Ft", (m, q)), G=opt(f"g{k}_G", (q, q)),
+        beta=_arr(z, f"g{k}_beta", path, shape=(q, pg)),
+        gamma=opt(f"g{k}_gamma", (m, pg)),
+        sigma2=_arr(z, f"g{k}_sigma2", path, shape=(pg,)),
+        logdet=float(_arr(z, f"g{k}_logdet", path, shape=())),
+        objective=float(_arr(z, f"g{k}_objective", path, shape=())),
+    )
+    if (st.gamma is None) != (method == "local") or len({st.C is None, st.Ft is None, st.G is None}) > 1:
+        raise ModelFileError(f"{path}: corrupt model file (group {k}: missing arrays)")
+    if st.C is not None:
+        if np.any(np.diag(st.C) <= 0):
+            raise ModelFileError(f"{path}: corrupt model file (group {k} factors invalid)")
+        st.C = np.asfortranarray(st.C)
+    if np.any(st.sigma2 < 0):
+        raise ModelFileError(f"{path}: corrupt model file (group {k} variances invalid)")
+    return st
+
+
+def _local_predictor(z, path, k: int, pg: int, corr: str, st: GLSState, S) -> LocalPredictor:
+    """The saved local predictor of output group ``k``."""
+    m, n = S.shape
+    nbr = _arr(z, f"g{k}_local_neighbors", path, ndim=2)
+    cen = _arr(z, f"g{k}_local_centres", path, shape=(nbr.shape[0],))
+    alpha = _arr(z, f"g{k}_local_alpha", path, shape=(nbr.shape[0], nbr.shape[1], pg))
+    if nbr.size and (nbr.min() < 0 or nbr.max() >= m or cen.min() < 0 or cen.max() >= m):
+        raise ModelFileError(f"{path}: corrupt model file (group {k}: local indices)")
+    flags = _arr(z, f"g{k}_local_flags", path, shape=(2,)) if f"g{k}_local_flags" in z else None
+    denoised, single = (False, False) if flags is None else map(bool, flags)
+    return LocalPredictor(corr, st.theta, st.eta, S, _arr(z, f"g{k}_local_scale", path, shape=(n,)),
+                          cen.astype(np.int64), nbr.astype(np.int64), alpha,
+                          float(_arr(z, f"g{k}_local_delta", path, shape=())),
+                          denoised=denoised, single=single)
