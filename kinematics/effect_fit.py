@@ -44,7 +44,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .effect_geometry import apply_geometry, calibrated_kinematics, geometry_columns, geometry_parameter_names
+from .effect_geometry import apply_geometry, geometry_columns, geometry_parameter_names
 from .effect_select import (
     _one_blas_thread, CandidateScore, EffectScan, EffectSelection, SelectionStep, identify, scan_effects, select_effects,
 )

@@ -138,7 +138,7 @@ def compensate_program(program, model, robot, *, allow_skip: bool = False, tol_m
         ``$config.dat`` where one is needed), an unreachable target. Always: a correction
         beyond what the robot can be off (:func:`~postproc.plausibility.check_corrections`).
     """
-    from kriging.model import blas_single_thread
+    from kriging.crosscorr import blas_single_thread
 
     # one report per literal and many small lists, no cycles: no collector; the batches' small
     # matrix products gain nothing from BLAS threads, which spin on a shared machine
