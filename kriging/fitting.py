@@ -169,7 +169,9 @@ class FitStages:
             except SingularMatrixError as e:  # pragma: no cover - optimiser returns finite
                 raise FitError(f"optimum is numerically singular: {e}") from e
             finally:
-                lik.drop_scratch()
+                lik.release()
+                for c in coarse or ():
+                    c.release()
             return st, res, glo
 
         if len(groups) > 1:

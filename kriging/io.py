@@ -117,7 +117,8 @@ def save(model: Kriging, path, metadata: dict | None = None) -> None:
             "n_evals_coarse": int(getattr(model, "n_evals_coarse_", 0)),
             "at_bounds": list(model.at_bounds_), "fit_time": float(getattr(model, "fit_time_", 0.0)),
             "method": getattr(model, "method_", "exact"), "writer": f"kriging {__version__}",
-            "local_check": getattr(model, "local_check_", None)}
+            "local_check": getattr(model, "local_check_", None),
+            "nugget_sites": int(getattr(model, "nugget_sites_", len(getattr(model, "ml_sites_", model.S_))))}
     arrays = {
         "format": np.array(FORMAT), "format_version": np.array(FORMAT_VERSION),
         "params": np.array(_json(params, "model parameters")), "info": np.array(_json(info, "info")),
@@ -265,6 +266,7 @@ def _load(z, path) -> Kriging:
     model.local_ = local if len(local) == len(groups) else None
     model.ml_sites_ = (_arr(z, "ml_sites", path, ndim=1).astype(np.int64) if "ml_sites" in z
                        else np.arange(m))
+    model.nugget_sites_ = int(info.get("nugget_sites", len(model.ml_sites_)))
     if isinstance(info.get("local_check"), dict):
         model.local_check_ = info["local_check"]
     model._y_1d = bool(info.get("y_1d", False))

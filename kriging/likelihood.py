@@ -185,7 +185,7 @@ class ExactObjective:
     def _matrix(self, theta, eta):
         key = np.asarray(theta, dtype=float).tobytes()
         if key != self._key:
-            self._key = None                     # never a stale R after a failure
+            self._key = self._R = None           # never a stale R; never two at once
             self._R, self._anorm = correlation_matrix(self.corr, theta, self.S, 0.0)
             self._key = key
         A = self._R.copy(order="F")
@@ -206,6 +206,7 @@ class ExactObjective:
             return gls_solve(self.S, self.Y, self.F, self.corr, theta, eta)
         st = gls_state(self._matrix(theta, eta), self.F, self.Y, theta, eta, self.corr)
         st.anorm = self._anorm + eta
+        self._key = self._R = None               # the solve is the last use of R
         return st
 
 
@@ -268,16 +269,18 @@ class Likelihood:
 
         def work(name, shape, order="C"):
             a = store.get(name)
-            if a is None or a.shape != shape or (order == "F") != a.flags.f_contiguous:
+            if a is None or a.shape != shape or not (a.flags.f_contiguous if order == "F"
+                                                      else a.flags.c_contiguous):
                 a = store[name] = np.empty(shape, order=order)
             return a
 
         return work
 
-    def drop_scratch(self) -> None:
-        """Free the scratch arrays of every thread (O(m^2 n)), once a search is over: a GLS
-        state may keep this likelihood alive long after (its condition estimate)."""
+    def release(self) -> None:
+        """Free the scratch arrays of every thread (O(m^2 n)) and the last evaluation's
+        state, once a search is over (a caller keeps the states it needs)."""
         self._scratch = threading.local()
+        self._last = None
 
     # ----------------------------------------------------------------------------------
     def corr_pairs(self, theta, want_jac=False):
@@ -298,11 +301,12 @@ class Likelihood:
         if r is None:
             r, _ = self.corr_pairs(theta)
         A = self._matrix(r, eta)
+        li, lj, m = self._li, self._lj, self.m      # not self: a kept state must not keep
+                                                    # this likelihood (and its scratch) alive
 
         def anorm():
             ar = np.abs(r)
-            colsum = (np.bincount(self._li, weights=ar, minlength=self.m) +
-                      np.bincount(self._lj, weights=ar, minlength=self.m))
+            colsum = np.bincount(li, weights=ar, minlength=m) + np.bincount(lj, weights=ar, minlength=m)
             return colsum.max() + 1.0 + eta
 
         if self._Fcond is None:

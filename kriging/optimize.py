@@ -47,8 +47,9 @@ LOGLIK_TOL = 1e-3
 #: The same for the last refinement on all sites from a warm start (the coarse levels'
 #: optimum, or a user's ``start``): there every iteration costs a full-size factorisation,
 #: and gains below ~0.1 in log-likelihood are far inside the parameters' uncertainty (a
-#: 95 % profile interval spans 1.92).  Measured on Series C of the UR10 set (2,218 sites):
-#: expg 21 -> 12 evaluations, lin 17 -> 8, held-out mean unchanged to 0.1 um.
+#: 95 % profile interval spans 1.92).  Measured on Series C of the UR10 set (2,218 sites),
+#: this tolerance alone: expg 21 -> 12 evaluations, lin 17 -> 8, held-out mean unchanged to
+#: 0.1 um (with :func:`curvature_scale` as well: expg 10).
 FINAL_LOGLIK_TOL = 0.1
 #: The last refinement on at least this many sites stops at :data:`FINAL_LOGLIK_TOL` and
 #: is scaled by :func:`curvature_scale` (below, an evaluation costs milliseconds, and a
@@ -181,8 +182,9 @@ def curvature_scale(lik: Likelihood, space: ParamSpace, x0, sites: int = CURVATU
 
     ``psi`` is a mean over the sites, so its curvature hardly depends on how many there are
     (the shape of the likelihood does, near the optimum: that is L-BFGS-B's to learn).
-    Series C of the UR10 set (2,218 sites), expg from the screen's optimum: 18 full-size
-    evaluations unscaled, 10 scaled (the same optimum), for ~0.2 s of 500-site gradients.
+    Series C of the UR10 set (2,218 sites), expg from the screen's optimum, both at
+    :data:`FINAL_LOGLIK_TOL`: 18 full-size evaluations unscaled, 10 scaled (and a slightly
+    better optimum), for ~0.2 s of 500-site gradients.
     None where the subset's matrix is singular at ``x0``.
     """
     m = lik.m
@@ -204,7 +206,7 @@ def curvature_scale(lik: Likelihood, space: ParamSpace, x0, sites: int = CURVATU
             x = x0.copy()
             x[i] += step
             d[i] = abs((grad(x)[i] - g0[i]) / step)
-    except SingularMatrixError:
+    except (SingularMatrixError, ValueError):   # ValueError: F ill-conditioned on the subset
         return None
     if not np.all(np.isfinite(d)) or d.max() <= 0.0:
         return None
@@ -253,7 +255,7 @@ def _lbfgsb(lik: Likelihood, space: ParamSpace, x0s, maxiter, parallel, f_ref=No
 
         res = minimize(fun, x0 * D, jac=True, method="L-BFGS-B", bounds=zbounds,
                        options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 20})
-        res.x = res.x / D
+        res.x = np.clip(res.x / D, [lo for lo, _ in bounds], [hi for _, hi in bounds])
         return res
 
     if len(x0s) > 1 and parallel:
@@ -465,7 +467,8 @@ def maximize_likelihood(lik: Likelihood, space: ParamSpace, theta0=None, n_start
         If every start fails (R singular everywhere tried) or no finite optimum is found.
     """
     bounds = space.bounds()
-    big = lik.m >= FINAL_MIN_SITES
+    # the last refinement (this call, not a coarse level's) on many sites
+    big = final_tol is None and lik.m >= FINAL_MIN_SITES
     if final_tol is None:
         final_tol = FINAL_LOGLIK_TOL if big else LOGLIK_TOL
     if direct and theta0 is not None and optimizer == "lbfgsb":

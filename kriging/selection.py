@@ -24,8 +24,8 @@ full-size evaluations of one:
 Models are fitted two at a time (threads; LAPACK and numpy release the GIL) when two sets
 of dense matrices fit in :data:`kriging.scaling.DENSE_MEMORY`, in the screen as among the
 finalists; expg waits for exp or gauss only when one of them is a finalist.  A finalist's
-nugget is re-screened on all sites (:func:`kriging.optimize.rescreen`) only when the screen
-judged it on fewer than a third of them.
+nugget is re-screened on the sites of its search (:func:`kriging.optimize.rescreen`) only when
+the screen judged it on fewer than a third of them.
 
 The ranking keeps every row (the screened ones marked ``stage='screen'``); the best row
 is the selection.  :func:`select` returns the fitted models, so a caller can predict with
@@ -46,7 +46,7 @@ from .crosscorr import blas_single_thread
 from .memory import release_free_memory
 from .model import Kriging
 from .optimize import RESCREEN_RATIO
-from .scaling import DENSE_MEMORY, ml_subset
+from .scaling import DENSE_MEMORY, SUBSET_SIZE, ml_subset, resolve_method
 from .validation import error_stats, kfold_residuals, loo_residuals
 
 __all__ = ["select", "Selection", "SCREEN_MIN", "SCREEN_SIZE", "SCREEN_SOLVE_MAX", "FINALISTS"]
@@ -265,7 +265,11 @@ def _refit(c, run: _Run, final, X, Y, cv, seed, kriging_params):
         sm = run.models.get(small)
         if small in final and sm is not None and run.rows[small]["stage"] == "final":
             start.append((np.append(sm.theta_, _POWER[small]), float(sm.nugget_[0])))
-    # the nugget is re-screened on all sites unless the screen judged it at about this
-    # density already (the rule of the coarse levels)
-    again = X.shape[0] >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
+    # the nugget is re-screened on the sites of the final search (all of them, or the subset
+    # method's) unless the screen judged it at about this density already (the rule of the
+    # coarse levels)
+    m = X.shape[0]
+    searched = m if resolve_method(kriging_params.get("method", "auto"), m) == "exact" else \
+        min(m, kriging_params.get("subset_size") or SUBSET_SIZE)
+    again = searched >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
     return _fit_row(c, X, Y, cv, seed, "final", dict(kriging_params, start=start, rescreen_start=again))
