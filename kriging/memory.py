@@ -2,10 +2,12 @@
 
 numpy's arrays below glibc's mmap threshold (which grows to 32 MiB as large arrays are
 freed) come from malloc's heaps, and a heap keeps its freed pages resident.  A selection
-fits many models one after another, in two threads (two heaps), with arrays of many sizes:
-on Series A of the UR10 set (9,529 sites) the last finalist started its m x m solve with
-the likelihood search's freed pair arrays still resident, and that set the peak: 2,748 MiB,
-2,551 MiB with the heaps trimmed after each model and before each solve on all sites.
+fits many models one after another, in two threads (two heaps), with arrays of many sizes,
+and a subset fit follows its likelihood search (many such arrays) with an m x m solve: the
+heaps are trimmed after each model and before each solve on all sites, so that the solve's
+peak is not stacked on the search's freed pages (Series A of the UR10 set, 9,529 sites:
+2,748 -> 2,551 MiB at the time; 1,562 MiB once a reference cycle that kept the search's
+arrays alive was broken as well).
 """
 
 from __future__ import annotations
