@@ -172,41 +172,47 @@ def gls_solve(S, Y, F, corr, theta, eta) -> GLSState:
 
 class ExactObjective:
     """``value(theta, eta)``: the exact objective ``psi`` on all sites ``S`` (``inf`` where R
-    is singular), as :func:`gls_solve` computes it, keeping ``R(theta)`` of the last
-    ``theta``: a nugget re-screen (:func:`kriging.optimize.rescreen`) tries several ``eta`` at
-    one ``theta``, and building R costs about twice its Cholesky factorisation (m = 2,000).
-    :meth:`solve` gives the GLS state, from the kept R when ``theta`` is the last one."""
+    is singular), as :func:`gls_solve` computes it.
+
+    ``R(theta)`` is kept for the last ``theta`` and for the best one so far (at most two m x m
+    matrices): a nugget re-screen (:func:`kriging.optimize.rescreen`) tries several ``eta`` at
+    one ``theta`` and then other expg exponents, building R costs about twice its Cholesky
+    factorisation (m = 2,000; expg ~4x), and :meth:`solve` at the winner reuses its R."""
 
     def __init__(self, S, Y, F, corr):
         self.S, self.Y, self.F, self.corr = S, Y, F, corr
-        self._key = None
-        self._R = self._anorm = None
+        self._kept: dict = {}                    # key -> (R, 1-norm), the best's and the last's
+        self._best = (np.inf, None)
 
-    def _matrix(self, theta, eta):
-        key = np.asarray(theta, dtype=float).tobytes()
-        if key != self._key:
-            self._key = self._R = None           # never a stale R; never two at once
-            self._R, self._anorm = correlation_matrix(self.corr, theta, self.S, 0.0)
-            self._key = key
-        A = self._R.copy(order="F")
+    def _matrix(self, key, theta, eta):
+        if key not in self._kept:
+            self._kept = {k: v for k, v in self._kept.items() if k == self._best[1]}
+            self._kept[key] = correlation_matrix(self.corr, theta, self.S, 0.0)
+        A = self._kept[key][0].copy(order="F")
         A[np.diag_indices(A.shape[0])] = 1.0 + eta
         return A
 
     def __call__(self, theta, eta) -> float:
         theta = np.asarray(theta, dtype=float)
+        key = theta.tobytes()
         try:
-            return gls_state(self._matrix(theta, eta), self.F, self.Y, theta, eta, self.corr).objective
+            f = gls_state(self._matrix(key, theta, eta), self.F, self.Y, theta, eta, self.corr).objective
         except SingularMatrixError:
-            return np.inf
+            f = np.inf
+        if f < self._best[0]:
+            self._best = (f, key)
+        return f
 
     def solve(self, theta, eta) -> GLSState:
-        """The state of :func:`gls_solve` at ``(theta, eta)``."""
+        """The state of :func:`gls_solve` at ``(theta, eta)`` (the kept R's are dropped)."""
         theta = np.asarray(theta, dtype=float)
-        if theta.tobytes() != self._key:
+        key = theta.tobytes()
+        if key not in self._kept:
+            self._kept = {}
             return gls_solve(self.S, self.Y, self.F, self.corr, theta, eta)
-        st = gls_state(self._matrix(theta, eta), self.F, self.Y, theta, eta, self.corr)
-        st.anorm = self._anorm + eta
-        self._key = self._R = None               # the solve is the last use of R
+        st = gls_state(self._matrix(key, theta, eta), self.F, self.Y, theta, eta, self.corr)
+        st.anorm = self._kept[key][1] + eta
+        self._kept = {}
         return st
 
 
