@@ -18,7 +18,7 @@ from .likelihood import ExactObjective, GLSState, Likelihood, gls_solve
 from .local import N_NEIGHBORS, LocalPredictor, metric_scale
 from .memory import release_free_memory
 from .optimize import RESCREEN_RATIO, ParamSpace, conditioning_floor, maximize_likelihood, rescreen
-from .scaling import LOCAL_TOLERANCE, RESCREEN_SIZE, SUBSET_SIZE, ml_subset
+from .scaling import LOCAL_TOLERANCE, RESCREEN_SIZE, ml_subset, search_sites
 
 __all__ = ["FitStages", "coarse_levels", "COARSE_SIZE", "COARSE_FACTOR", "MAX_COND"]
 
@@ -59,7 +59,7 @@ class FitStages:
         the given theta), then one exact solve on all sites ('subset') or the subset's trend
         and variance with local kriging ('local')."""
         m = S.shape[0]
-        sub = ml_subset(m, self.subset_size or SUBSET_SIZE)
+        sub = ml_subset(m, search_sites(method, m, self.subset_size))
         self.ml_sites_ = sub
         self.nugget_sites_ = len(sub)
         solvers = [lambda th, eta, g=g: gls_solve(S, Yn[:, g], F, self.corr, th, eta) for g in groups]

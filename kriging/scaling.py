@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["METHODS", "PREDICTORS", "EXACT_MAX", "SUBSET_SIZE", "DENSE_MEMORY", "PREDICT_EXACT_MAX",
-           "resolve_method", "resolve_predictor", "ml_subset", "dense_max", "RESCREEN_SIZE",
+           "resolve_method", "resolve_predictor", "ml_subset", "search_sites", "dense_max", "RESCREEN_SIZE",
            "LOCAL_TOLERANCE"]
 
 METHODS = ("auto", "exact", "subset", "local")
@@ -77,6 +77,15 @@ def resolve_predictor(predictor: str, method: str, m: int, local_agrees=None) ->
     if m <= PREDICT_EXACT_MAX or local_agrees is None:
         return "exact"
     return "local" if local_agrees() else "exact"
+
+
+def search_sites(method: str, m: int, subset_size: int | None = None) -> int:
+    """Number of sites the likelihood search of a fit on ``m`` sites uses: all of them for
+    'exact', ``subset_size`` (default :data:`SUBSET_SIZE`) of them for 'subset' and 'local'
+    ('auto' resolved by :func:`resolve_method`)."""
+    if resolve_method(method, m) == "exact":
+        return m
+    return min(m, subset_size or SUBSET_SIZE)
 
 
 def ml_subset(m: int, size: int, seed: int = 0) -> np.ndarray:

@@ -46,7 +46,7 @@ from .crosscorr import blas_single_thread
 from .memory import release_free_memory
 from .model import Kriging
 from .optimize import RESCREEN_RATIO
-from .scaling import DENSE_MEMORY, SUBSET_SIZE, ml_subset, resolve_method
+from .scaling import DENSE_MEMORY, ml_subset, search_sites
 from .validation import error_stats, kfold_residuals, loo_residuals
 
 __all__ = ["select", "Selection", "SCREEN_MIN", "SCREEN_SIZE", "SCREEN_SOLVE_MAX", "FINALISTS"]
@@ -268,8 +268,6 @@ def _refit(c, run: _Run, final, X, Y, cv, seed, kriging_params):
     # the nugget is re-screened on the sites of the final search (all of them, or the subset
     # method's) unless the screen judged it at about this density already (the rule of the
     # coarse levels)
-    m = X.shape[0]
-    searched = m if resolve_method(kriging_params.get("method", "auto"), m) == "exact" else \
-        min(m, kriging_params.get("subset_size") or SUBSET_SIZE)
-    again = searched >= RESCREEN_RATIO * getattr(st, "nugget_sites_", SCREEN_SIZE)
+    searched = search_sites(kriging_params.get("method", "auto"), X.shape[0], kriging_params.get("subset_size"))
+    again = searched >= RESCREEN_RATIO * st.nugget_sites_
     return _fit_row(c, X, Y, cv, seed, "final", dict(kriging_params, start=start, rescreen_start=again))
