@@ -441,39 +441,48 @@ PREDICT_NEIGHBORS = (256, 384, 512, 1024)
 
 
 def prediction_table(model_path, held, tmp):
-    """Prediction rate of a fitted model with the exact predictor and the local one at a few
-    neighbourhood sizes, in one run: points/s (wall, 2 threads) and per CPU s, the local
-    predictor's check against the exact one (RMS difference / noise SD per output, at
-    midpoints between neighbouring sites; ``predictor='auto'`` needs <= LOCAL_TOLERANCE) and
-    the held-out mean through ``postproc validate``.  Points: the model's sites, perturbed."""
+    """Prediction rate of a fitted model with the exact predictor, the predictor 'auto' chose
+    when the model was saved, and the local one at a few neighbourhood sizes, in one run:
+    points/s (wall, 2 threads) and per CPU s, the local predictor's check against the exact
+    one (RMS difference over the exact model's predictive SD, per output, at check points
+    near the sites; ``predictor='auto'`` needs <= LOCAL_TOLERANCE) and the held-out mean
+    through ``postproc validate``.  Points: the model's sites, perturbed."""
     from kriging.scaling import LOCAL_TOLERANCE
     base = kriging.load(model_path)
     X = base.X_mean_ + base.X_std_ * base.S_
     rng = np.random.default_rng(5)
     Xp = X[rng.integers(0, len(X), N_RATE)] + rng.normal(0.0, 0.01, (N_RATE, X.shape[1])) * base.X_std_
     print(f"\nprediction, {os.path.basename(model_path)} ({len(X):,} sites); {N_RATE:,} points near the sites "
-          f"(exact: 5,000); check: RMS(local - exact) / noise SD at midpoints, 'auto' uses local <= {LOCAL_TOLERANCE}")
-    print(f"{'predictor':<22}{'build s':>8}{'points/s':>10}{'/CPU s':>9}{'check rms/noise':>22}{'held-out mean mm':>18}")
-    for L in (None,) + PREDICT_NEIGHBORS:
+          f"(exact: 5,000); check: RMS(local - exact) / predictive SD, 'auto' uses local <= {LOCAL_TOLERANCE}")
+    print(f"{'predictor':<26}{'build s':>8}{'points/s':>10}{'/CPU s':>9}{'check ratio':>22}{'held-out mean mm':>18}")
+    for L in ("exact", "auto") + PREDICT_NEIGHBORS:
         k = kriging.load(model_path)
-        k.predictor, k.n_neighbors = ("exact", None) if L is None else ("local", L)
+        if L == "exact":
+            k.predictor = "exact"
+        elif L != "auto":
+            k.predictor, k.n_neighbors, k.local_, k.local_check_ = "local", L, None, None
         t = time.perf_counter()
-        k.predict(Xp[:10])                       # builds the local predictor
+        k.predict(Xp[:10])                       # builds the local predictor if not stored
         build = time.perf_counter() - t
-        pts = Xp[:5000] if L is None else Xp
+        local = k.predictor_ == "local"
+        pts = Xp if local else Xp[:5000]
         best = (float("inf"), 0.0)
-        for _ in range(1 if L is None else 2):
+        for _ in range(2 if local else 1):
             t, c = time.perf_counter(), time.process_time()
             k.predict(pts)
             best = min(best, (time.perf_counter() - t, time.process_time() - c))
         chk = "-"
-        if L is not None:
-            ch = k.local_check()
-            chk = " ".join(f"{r / s:.3f}" for r, s in zip(ch["rms"], ch["noise_sd"]))
+        if L != "exact":
+            ratio = k.local_check().get("ratio")        # absent in files of older versions
+            chk = " ".join(f"{r:.3f}" for r in ratio) if ratio else "-"
         path = os.path.join(tmp, f"predict_{L}.npz")
         k.save(path, metadata=k.metadata_)
-        name = "exact" if L is None else f"local, {L} neighbours" + (" (f32)" if k.local_[0].single else "")
-        print(f"{name:<22}{build if L else 0.0:>8.1f}{len(pts) / best[0]:>10,.0f}{len(pts) / best[1]:>9,.0f}"
+        if L == "auto":
+            name = f"auto: {k.local_[0].neighbors.shape[1]} neighbours" if local else "auto: exact"
+        else:
+            name = "exact" if L == "exact" else f"local, {L} neighbours"
+        name += " (f32)" if local and k.local_[0].single else ""
+        print(f"{name:<26}{build if local else 0.0:>8.1f}{len(pts) / best[0]:>10,.0f}{len(pts) / best[1]:>9,.0f}"
               f"{chk:>22}{_heldout_mean(path, held):>18.4f}", flush=True)
 
 

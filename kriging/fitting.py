@@ -106,15 +106,20 @@ class FitStages:
         th, e = space.unpack(x)
         return th, e, None
 
-    def _build_local(self):
-        """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`):
+    def _build_local(self, n_neighbors: int | None = None):
+        """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`)
+        with ``n_neighbors`` sites per neighbourhood (default: ``self.n_neighbors``, else the
+        size :meth:`local_check` chose, else :data:`kriging.local.N_NEIGHBORS`):
         interpolating the exact predictor where there is a global solve; float32 correlations
-        where their rounding stays below a quarter of what :meth:`local_check` allows."""
+        where their rounding stays below a quarter of what the check allows (in noise SDs,
+        the smallest its predictive SD can be)."""
         n = self.n_features_in_
+        checked = getattr(self, "local_check_", None) or {}
+        size = n_neighbors or self.n_neighbors or checked.get("n_neighbors") or N_NEIGHBORS
         self.local_ = [
             LocalPredictor.build(self.corr, st.theta, st.eta, self.S_, self.F_, self.Y_[:, g], st.beta,
                                  scale=metric_scale(self.corr, st.theta, n),
-                                 n_neighbors=self.n_neighbors or N_NEIGHBORS, gamma=st.gamma,
+                                 n_neighbors=size, gamma=st.gamma,
                                  tol=0.25 * LOCAL_TOLERANCE * np.sqrt(st.eta * st.sigma2))
             for g, st in zip(self.groups_, self.states_)]
 

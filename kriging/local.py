@@ -62,10 +62,12 @@ __all__ = ["LocalPredictor", "farthest_points", "metric_scale", "CELL_SIZE", "N_
 CELL_SIZE = 32
 #: Sites in each centre's neighbourhood.
 N_NEIGHBORS = 256
-#: Blend width as a fraction of the median distance between neighbouring centres.
-BLEND = 0.1
+#: Blend width as a fraction of the median distance between neighbouring centres (9,529-site
+#: model, 384 neighbours: 0.1 -> 0.05 took the models evaluated per point from 1.35 to 1.16,
+#: the difference from the exact predictor unchanged to 1 %).
+BLEND = 0.05
 #: Centres queried per point (all within ``delta`` of the nearest are blended).
-_QUERY = 6
+_QUERY = 4
 #: Threads of the centre look-up (cKDTree's own, GIL released).
 _QUERY_WORKERS = 2
 #: Regularising nugget of local models that interpolate the exact predictor's values, as a

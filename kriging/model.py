@@ -53,15 +53,15 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.spatial import cKDTree
 
 from .correlation import CORRELATIONS, expand_theta
 from .crosscorr import CrossCorrelation, blas_single_thread
 from .fitting import MAX_COND, FitStages
 from .likelihood import DEFAULT_NUGGET, gls_solve
-from .local import metric_scale
+from .localcheck import N_CHECK
+from .localcheck import local_check as check_local
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
-from .scaling import LOCAL_TOLERANCE, METHODS, PREDICT_EXACT_MAX, PREDICTORS, resolve_method, resolve_predictor
+from .scaling import METHODS, PREDICT_EXACT_MAX, PREDICTORS, resolve_method, resolve_predictor
 
 __all__ = ["Kriging", "DEFAULT_THETA_BOUNDS", "DEFAULT_NUGGET_BOUNDS"]
 
@@ -88,8 +88,6 @@ DEFAULT_NUGGET_BOUNDS = (None, 1.0)
 
 #: Blocks per unit of work of a prediction thread (trend and scaling done once per unit).
 _OUTER_BLOCKS = 16
-#: Check points of :meth:`Kriging.local_check`.
-N_CHECK = 500
 def _as_2d(a, name):
     a = np.asarray(a, dtype=float)
     if a.ndim == 1:
@@ -188,11 +186,13 @@ class Kriging(FitStages):
         with this model's parameters (:class:`kriging.local.LocalPredictor`, ~``n_neighbors``
         correlations per point, continuous).  ``'auto'``: exact, except beyond
         :data:`kriging.scaling.PREDICT_EXACT_MAX` sites where :meth:`local_check` finds the
-        local one within :data:`kriging.scaling.LOCAL_TOLERANCE` of the noise of the exact
-        one (checked on first use).  A ``'local'`` fit always predicts locally.
+        local one within :data:`kriging.scaling.LOCAL_TOLERANCE` of the exact one's own
+        predictive SD (checked on first use, or when the model is saved).  A ``'local'`` fit
+        always predicts locally.
     n_neighbors : int or None
-        Sites per neighbourhood of the local predictor (default
-        :data:`kriging.local.N_NEIGHBORS`).
+        Sites per neighbourhood of the local predictor.  None (default): with
+        ``predictor='auto'`` the smallest of :data:`kriging.localcheck.NEIGHBOR_SIZES` that
+        passes the check, else :data:`kriging.local.N_NEIGHBORS`.
     start : (theta, nugget), list of such pairs, or None
         A warm start: one L-BFGS-B run on the search sites from the best of them (the first
         with its nugget re-screened), without the screen and the coarse levels (e.g. from
@@ -518,6 +518,9 @@ class Kriging(FitStages):
         ccs = [CrossCorrelation(self.corr, st.theta, self.S_) for st in self.states_]
         step = ccs[0].block_rows()
         outer = step * _OUTER_BLOCKS
+        if return_mse:
+            # ~m^2 per point: even a few hundred points are shared between the threads
+            outer = max(step, min(outer, -(-k // 4)))
 
         def block(a0):
             # trend and scaling once per outer block, correlations in cache-sized blocks
@@ -566,11 +569,12 @@ class Kriging(FitStages):
                                  local_agrees=lambda: self.local_check()["agrees"])
 
     def local_check(self, n_points: int = N_CHECK) -> dict:
-        """The local predictor against the exact one at ``n_points`` check points: midpoints
-        between random sites and their nearest neighbour (scaled metric), where the two
-        differ most.  Returns (and keeps as ``local_check_``) per output the RMS and largest
-        difference and the noise standard deviation, in output units, and ``agrees``: every
-        output's RMS difference within :data:`kriging.scaling.LOCAL_TOLERANCE` of its noise.
+        """The local predictor against the exact one at ``n_points`` check points near the
+        sites, and the neighbourhood size it is used with (:func:`kriging.localcheck.local_check`:
+        the difference, per output, relative to the exact model's predictive SD of a new
+        measurement must stay within :data:`kriging.scaling.LOCAL_TOLERANCE`).  Returns (and
+        keeps as ``local_check_``, saved with the model) that function's report; ``agrees``
+        is the verdict ``predictor='auto'`` follows.
         """
         self._check_fitted()
         done = getattr(self, "local_check_", None)
@@ -578,29 +582,7 @@ class Kriging(FitStages):
             return done
         if self.gamma_ is None:
             raise ValueError("a model fitted with method='local' has no exact predictor to check against")
-        if getattr(self, "local_", None) is None:
-            self._build_local()
-        m, n = self.S_.shape
-        rng = np.random.default_rng(0)
-        i = rng.choice(m, min(n_points, m), replace=False)
-        Z = self.S_ * metric_scale(self.corr, self.states_[0].theta, n)
-        _, j = cKDTree(Z).query(Z[i], 2)
-        Sx = 0.5 * (self.S_[i] + self.S_[j[:, 1]])
-        X = Sx * self.X_std_ + self.X_mean_
-        saved = self.predictor
-        try:
-            self.predictor = "local"
-            yl = self.predict(X)
-            self.predictor = "exact"
-            ye = self.predict(X)
-        finally:
-            self.predictor = saved
-        d = np.atleast_2d((yl - ye).T).T
-        rms = np.sqrt(np.mean(d * d, axis=0))
-        noise = np.sqrt(self.noise_variance_)
-        self.local_check_ = {"rms": rms.tolist(), "max": np.abs(d).max(axis=0).tolist(),
-                             "noise_sd": noise.tolist(), "n_points": int(len(i)),
-                             "agrees": bool(np.all(rms <= LOCAL_TOLERANCE * noise))}
+        self.local_check_ = check_local(self, n_points)
         return self.local_check_
 
     def _predict_local(self, X, y, mse):

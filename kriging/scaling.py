@@ -12,8 +12,9 @@ local      ML on a subset, local kriging in neighbourhoods       s^3 evals + m L
 factor and one more matrix of that size fit in :data:`DENSE_MEMORY` bytes, ``local`` beyond.
 Prediction (``predictor='auto'``) is exact, except for a 'local' fit, and beyond
 :data:`PREDICT_EXACT_MAX` sites where the local predictor (:class:`kriging.local.LocalPredictor`)
-agrees with the exact one within :data:`LOCAL_TOLERANCE` of the noise on check points.  The measurements behind these numbers are
-in ``kriging/README.md`` ("how cost grows").
+agrees with the exact one within :data:`LOCAL_TOLERANCE` of the exact one's predictive SD on
+check points (:mod:`kriging.localcheck`).  The measurements behind these numbers are in
+``kriging/README.md`` ("how cost grows").
 """
 
 from __future__ import annotations
@@ -40,10 +41,11 @@ DENSE_MEMORY = 2.0 * 2 ** 30
 #: Largest m predicted with the exact predictor by 'auto' without asking whether the local
 #: one agrees with it (see :meth:`kriging.Kriging.local_check`).
 PREDICT_EXACT_MAX = 4000
-#: The local predictor replaces the exact one ('auto') only where, on check points between
-#: the sites, their RMS difference is at most this fraction of the noise standard deviation
-#: (then it changes a prediction error by < 0.5 % in quadrature).
-LOCAL_TOLERANCE = 0.1
+#: The local predictor replaces the exact one ('auto') only where, on check points near the
+#: sites, their RMS difference is at most this fraction of the exact model's predictive SD of
+#: a new measurement (then the RMS prediction error grows by at most 3.1 %; see
+#: :mod:`kriging.localcheck`).
+LOCAL_TOLERANCE = 0.25
 
 
 def dense_max(memory: float = DENSE_MEMORY) -> int:

@@ -6,6 +6,8 @@ import pytest
 
 import kriging.io as kio
 import kriging.local as klocal
+import kriging.localcheck as kcheck
+import kriging.scaling as kscaling
 from kriging import Kriging, kfold_residuals, load, loo_residuals
 from kriging.likelihood import Likelihood, gls_solve
 from kriging.optimize import ParamSpace, revived
@@ -85,6 +87,47 @@ def test_local_predictor_tracks_the_exact_one_and_is_continuous():
     steps = np.abs(np.diff(ys, axis=0)).max(axis=0)
     slope = np.abs(np.diff(_field(seg), axis=0)).max(axis=0)
     assert np.all(steps < 3.0 * slope + 1e-6), (steps, slope)
+
+
+def test_local_check_picks_the_smallest_neighbourhood_within_the_gate(tmp_path, monkeypatch):
+    # a model "large" enough for 'auto' to ask the check, sizes small enough to fail first
+    monkeypatch.setattr(kscaling, "PREDICT_EXACT_MAX", 500)
+    monkeypatch.setattr(kcheck, "NEIGHBOR_SIZES", (8, 12, 16, 24, 32))
+    X, Y, _ = _data(1500, seed=9)
+    k = Kriging(corr="gauss", nugget="estimate", method="subset", subset_size=400).fit(X, Y)
+    assert k.predictor_ == "local"
+    ch = k.local_check_
+    tau, tried = ch["tolerance"], ch["tried"]
+    sizes = [L for L, _ in tried]
+    # the sizes in order until the first that passes; 8 neighbours do not (seeded data)
+    assert len(sizes) >= 2 and sizes == list(kcheck.NEIGHBOR_SIZES[:len(sizes)])
+    assert all(r > tau for _, r in tried[:-1]) and tried[-1][1] <= tau and ch["agrees"]
+    assert k.local_[0].neighbors.shape[1] == sizes[-1] == ch["n_neighbors"]
+    # the ratio is the RMS difference over the exact model's predictive SD at the check points
+    P = kcheck.check_points(k.S_, klocal.metric_scale("gauss", k.states_[0].theta, 3), kcheck.N_CHECK)
+    Xc = P * k.X_std_ + k.X_mean_
+    yl = k.predict(Xc)
+    k.predictor = "exact"
+    ye, me = k.predict(Xc, return_mse=True)
+    sd = np.sqrt(me + k.noise_variance_)
+    np.testing.assert_allclose(np.sqrt(np.mean(((yl - ye) / sd) ** 2, axis=0)), ch["ratio"], rtol=1e-9)
+    # ... and stands for new points from the same distribution (measured: 1.04-1.13x on this
+    # and two measured data sets; the band allows the sampling error of 400 check points)
+    Xn = _data(2000, seed=10)[0]
+    ye, me = k.predict(Xn, return_mse=True)
+    k.predictor = "auto"
+    ratio_new = np.sqrt(np.mean(((k.predict(Xn) - ye) ** 2 / (me + k.noise_variance_)), axis=0))
+    assert np.all((0.7 * np.array(ch["ratio"]) < ratio_new) & (ratio_new < 1.5 * np.array(ch["ratio"])))
+    # the chosen predictor and its check travel with the model file
+    k.save(tmp_path / "m.npz")
+    k2 = load(tmp_path / "m.npz")
+    assert k2.predictor_ == "local" and k2.local_[0].neighbors.shape[1] == sizes[-1]
+    np.testing.assert_array_equal(k2.predict(Xn[:50]), k.predict(Xn[:50]))
+    # a gate no size can meet: the check gives up early and 'auto' stays exact
+    monkeypatch.setattr(kcheck, "LOCAL_TOLERANCE", 1e-3)
+    k.local_check_ = k.local_ = None
+    assert k.predictor_ == "exact" and k.local_ is None
+    assert not k.local_check_["agrees"] and len(k.local_check_["tried"]) == 1
 
 
 def test_local_method_fits_without_a_global_solve(monkeypatch):
