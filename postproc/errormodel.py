@@ -212,6 +212,31 @@ class ErrorModel:
         base = "" if np.array_equal(g.base, np.eye(4)) else ", base"
         return f"calibrated geometry (D-H table, tool{base}: {what}) + kriging ({corr}) of its residual"
 
+    def prediction(self) -> dict:
+        """How the kriging model predicts: ``predictor`` ('exact' or 'local') and ``sites``;
+        when its local predictor was checked against the exact one (large models), also
+        ``n_neighbors``, the check's largest ``ratio`` (RMS difference over the exact
+        predictor's predictive SD), its ``tolerance`` and ``agrees``."""
+        k = self.kriging
+        info = {"predictor": k.predictor_, "sites": int(k.S_.shape[0])}
+        check = getattr(k, "local_check_", None)
+        if check and "ratio" in check:
+            info.update(n_neighbors=int(check["n_neighbors"]), ratio=float(max(check["ratio"])),
+                        tolerance=float(check["tolerance"]), agrees=bool(check["agrees"]))
+        return info
+
+    def prediction_text(self) -> str:
+        """:meth:`prediction` as one line for reports."""
+        p = self.prediction()
+        if "ratio" not in p:
+            return f"prediction: {p['predictor']} kriging predictor ({p['sites']:,} sites)"
+        if p["predictor"] == "local":
+            return (f"prediction: local kriging, {p['n_neighbors']} of {p['sites']:,} sites per neighbourhood "
+                    f"(checked against the exact predictor: differs by {p['ratio']:.2f} of its predictive SD, "
+                    f"limit {p['tolerance']:.2f})")
+        return (f"prediction: exact kriging predictor ({p['sites']:,} sites; the local one differed by "
+                f"{p['ratio']:.2f} of its predictive SD at {p['n_neighbors']} neighbours, limit {p['tolerance']:.2f})")
+
     def check_robot(self, robot: RobotModel) -> None:
         """Refuse a robot whose nominal geometry differs from the one the model was fitted for."""
         if robot_fingerprint(robot) != robot_fingerprint(self.robot):

@@ -185,7 +185,8 @@ def command(measurements, robot, tool, calibrate_first, estimate_base, fix_tool,
         echo_json({"model": str(out), "kind": model.kind, "corr": st["corr"], "cv": st["cv_mm"],
                    "uncompensated": st["uncompensated_mm"], "geometry_residual": st["geometry_mm"],
                    "geometry": st.get("geometry"), "tool": format_frame(matrix_to_frame(tool_m), digits=4),
-                   "tool_from": tool_from, "ranking": table, "n_points": st["n_points"]})
+                   "tool_from": tool_from, "ranking": table, "n_points": st["n_points"],
+                   "prediction": model.prediction()})
         return
     if table is not None:
         click.echo(_ranking_text(table, st["cv"]))
@@ -198,6 +199,7 @@ def command(measurements, robot, tool, calibrate_first, estimate_base, fix_tool,
     what = "hybrid: calibrated geometry + " if geometry is not None else ""
     click.echo(f"model {what}{st['corr']} (regr {st['regr']}), cross-validated ({st['cv']}) residual: "
                f"max {c['max']:.4f}  mean {c['mean']:.4f}  std {c['std']:.4f} mm")
+    click.echo(model.prediction_text())
     click.echo(f"wrote {out}")
 
 

@@ -160,6 +160,8 @@ def test_model_file_round_trip_with_geometry_base_and_tool(cell, tmp_path):
     np.testing.assert_allclose(model.tool, frame_to_matrix([float(v.split()[1]) for v in TOOL.split(",")]),
                                atol=1e-9)
     assert doc["tool_from"] == "--tool"
+    # a small model predicts exactly (no local predictor to check)
+    assert doc["prediction"] == {"predictor": "exact", "sites": doc["n_points"]}
 
 
 def placed_and_calibrated(cell, tmp_path, seed, placement_frame, n_held):
