@@ -424,6 +424,8 @@ def real(args):
                                          "--tool", tool, "-o", model])
                 mt = re.search(r"model (\w+) \(regr", out)
                 note = f"picked {mt.group(1) if mt else '?'}"
+                mp = re.search(r"prediction: local kriging, (\d+) of", out)
+                note += f", predicts locally ({mp.group(1)} neighbours)" if mp else ", predicts exactly"
                 if series == "seriesA_grid" and size is None:
                     for threads in (1, 2):
                         ch = run_worker({"kind": "chol", "m": n, "threads": threads})

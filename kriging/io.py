@@ -113,6 +113,9 @@ def save(model: Kriging, path, metadata: dict | None = None) -> None:
             [_tolist(t), float(e)] for t, e in (model.start if isinstance(model.start, list) else [model.start])],
     }
     from . import __version__
+    # the predictor first: with 'auto' on a large model this runs the local check, whose
+    # verdict (and neighbourhood size) is stored, so that a reader does not check again
+    predictor = model.predictor_
     info = {"groups": model.groups_, "y_1d": bool(model._y_1d), "n_evals": int(model.n_evals_),
             "n_evals_coarse": int(getattr(model, "n_evals_coarse_", 0)),
             "at_bounds": list(model.at_bounds_), "fit_time": float(getattr(model, "fit_time_", 0.0)),
@@ -132,7 +135,7 @@ def save(model: Kriging, path, metadata: dict | None = None) -> None:
         arrays["ml_sites"] = np.asarray(model.ml_sites_, dtype=np.int64)
     m = model.S_.shape[0]
     local = None
-    if model.predictor_ == "local":
+    if predictor == "local":
         if getattr(model, "local_", None) is None:
             model._build_local()   # stored, so that a reader predicts at once
         local = model.local_

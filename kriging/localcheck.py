@@ -33,18 +33,21 @@ At ``n_points`` points near the data, half of each kind (seeded):
 
 * midpoints between a random site and one of its 4 nearest neighbours (scaled metric),
   between sites;
-* half a step beyond a random site, away from its nearest neighbour, off the segment.
+* one neighbour step beyond a random site, away from its nearest neighbour (off the
+  segment, about one neighbour spacing from the nearest site).
 
-New points of the same campaign (held-out rows) lie about one neighbour spacing from the
-nearest site; at the sites themselves both predictors agree (they interpolate the same
-values).  On two measured data sets (a 9,529-site and a 2,218-site model, 256 neighbours)
-the check's ratio was within 15 % of the ratio on their held-out rows
-(``kriging/README.md``).
+New points of the same campaign (held-out rows) lie up to about one neighbour spacing from
+the nearest site; at the sites themselves both predictors agree (they interpolate the same
+values).  The check's largest ratio was within 10 % of the one on new points, either side:
++5 % on UR10 Series A's held-out rows (9,529 sites, 256 neighbours), +8 % on Series C's
+(2,218 sites, 384), -5 to -10 % on new uniform points of a synthetic 3-D field
+(``tests/kriging/test_kriging_scaling.py``).
 
 The neighbourhood size
 ----------------------
 Unless ``n_neighbors`` is set, the check tries :data:`NEIGHBOR_SIZES` in turn and keeps the
-first that passes (cost grows ~linearly with the size, the difference falls ~``L^-1/2``); it
+first that passes (cost grows ~linearly with the size, the difference falls ~``L^-0.5`` to
+``L^-0.75``); it
 gives up, keeping the exact predictor, when a size fails by more than an ``L^-1.5`` decay
 could make up before the largest.
 """
@@ -54,6 +57,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .errors import SingularMatrixError
 from .local import N_NEIGHBORS, metric_scale
 from .scaling import LOCAL_TOLERANCE
 
@@ -65,6 +69,7 @@ NEIGHBOR_SIZES = (256, 384, 512, 768, 1024)
 N_CHECK = 400
 #: Neighbours among which a midpoint's second site is drawn.
 _MID_NEIGHBORS = 4
+#: Step beyond a site, in units of the distance to its nearest neighbour.
 _BEYOND = 1.0
 #: The check gives up when a size fails by more than a decay ~L^-_GIVE_UP could make up
 #: before the largest size (measured decays: ~L^-0.75 at 256-1024 neighbours, steeper below).
@@ -74,7 +79,7 @@ _GIVE_UP = 1.5
 def check_points(S: np.ndarray, scale: np.ndarray, n_points: int, seed: int = 0) -> np.ndarray:
     """``n_points`` check points near the sites ``S`` (m, n) in the metric ``S * scale``:
     half midpoints between a random site and one of its 4 nearest neighbours, half points
-    half a step beyond a random site, away from its nearest neighbour (seeded)."""
+    one neighbour step beyond a random site, away from its nearest neighbour (seeded)."""
     m = S.shape[0]
     rng = np.random.default_rng(seed)
     i = rng.choice(m, min(n_points, m), replace=False)
@@ -120,7 +125,12 @@ def local_check(model, n_points: int = N_CHECK) -> dict:
         for L in sizes:
             built = getattr(model, "local_", None)
             if built is None or built[0].neighbors.shape[1] != min(L, m):
-                model._build_local(L)
+                try:
+                    model._build_local(L)
+                except SingularMatrixError:
+                    if fixed:
+                        raise
+                    break               # no local model at this size: 'auto' stays exact
             y_local = np.atleast_2d(model.predict(X).T).T
             rho = _ratio(y_local, y_exact, sd)
             tried.append([int(L), float(rho.max())])
@@ -128,6 +138,11 @@ def local_check(model, n_points: int = N_CHECK) -> dict:
                 break
     finally:
         model.predictor = saved
+    if not tried:
+        model.local_ = None
+        return {"ratio": None, "tried": [], "n_neighbors": None, "n_points": int(len(Sx)),
+                "tolerance": LOCAL_TOLERANCE, "agrees": False,
+                "error": "a neighbourhood's correlation matrix is singular"}
     agrees = bool(np.all(rho <= LOCAL_TOLERANCE))
     if not agrees and not fixed:
         model.local_ = None       # 'auto' predicts exactly: the local arrays are not kept

@@ -220,7 +220,7 @@ class ErrorModel:
         k = self.kriging
         info = {"predictor": k.predictor_, "sites": int(k.S_.shape[0])}
         check = getattr(k, "local_check_", None)
-        if check and "ratio" in check:
+        if check and check.get("ratio"):
             info.update(n_neighbors=int(check["n_neighbors"]), ratio=float(max(check["ratio"])),
                         tolerance=float(check["tolerance"]), agrees=bool(check["agrees"]))
         return info

@@ -7,6 +7,7 @@ import pytest
 import kriging.io as kio
 import kriging.local as klocal
 import kriging.localcheck as kcheck
+import kriging.model as kmodel
 import kriging.scaling as kscaling
 from kriging import Kriging, kfold_residuals, load, loo_residuals
 from kriging.likelihood import Likelihood, gls_solve
@@ -95,6 +96,7 @@ def test_local_check_picks_the_smallest_neighbourhood_within_the_gate(tmp_path, 
     monkeypatch.setattr(kcheck, "NEIGHBOR_SIZES", (8, 12, 16, 24, 32))
     X, Y, _ = _data(1500, seed=9)
     k = Kriging(corr="gauss", nugget="estimate", method="subset", subset_size=400).fit(X, Y)
+    k.save(tmp_path / "m.npz")          # 'auto' resolved (the check run) as the model is saved
     assert k.predictor_ == "local"
     ch = k.local_check_
     tau, tried = ch["tolerance"], ch["tried"]
@@ -119,9 +121,13 @@ def test_local_check_picks_the_smallest_neighbourhood_within_the_gate(tmp_path, 
     ratio_new = np.sqrt(np.mean(((k.predict(Xn) - ye) ** 2 / (me + k.noise_variance_)), axis=0))
     assert np.all((0.7 * np.array(ch["ratio"]) < ratio_new) & (ratio_new < 1.5 * np.array(ch["ratio"])))
     # the chosen predictor and its check travel with the model file
-    k.save(tmp_path / "m.npz")
     k2 = load(tmp_path / "m.npz")
+    assert k2.local_check_ == k.local_check_
+    monkeypatch.setattr(kmodel, "check_local", lambda *a: pytest.fail("checked again after loading"))
     assert k2.predictor_ == "local" and k2.local_[0].neighbors.shape[1] == sizes[-1]
+    monkeypatch.undo()
+    monkeypatch.setattr(kscaling, "PREDICT_EXACT_MAX", 500)
+    monkeypatch.setattr(kcheck, "NEIGHBOR_SIZES", (8, 12, 16, 24, 32))
     np.testing.assert_array_equal(k2.predict(Xn[:50]), k.predict(Xn[:50]))
     # a gate no size can meet: the check gives up early and 'auto' stays exact
     monkeypatch.setattr(kcheck, "LOCAL_TOLERANCE", 1e-3)
