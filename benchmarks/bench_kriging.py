@@ -424,8 +424,9 @@ def real(args):
                                          "--tool", tool, "-o", model])
                 mt = re.search(r"model (\w+) \(regr", out)
                 note = f"picked {mt.group(1) if mt else '?'}"
-                mp = re.search(r"prediction: local kriging, (\d+) of", out)
-                note += f", predicts locally ({mp.group(1)} neighbours)" if mp else ", predicts exactly"
+                mp = re.search(r"prediction: (local|exact) kriging(?:, (\d+) of)?", out)
+                if mp:
+                    note += f", predicts {mp.group(1)}ly" + (f" ({mp.group(2)} neighbours)" if mp.group(2) else "")
                 if series == "seriesA_grid" and size is None:
                     for threads in (1, 2):
                         ch = run_worker({"kind": "chol", "m": n, "threads": threads})

@@ -106,16 +106,22 @@ class FitStages:
         th, e = space.unpack(x)
         return th, e, None
 
+    def _local_size(self) -> int:
+        """Sites per neighbourhood of the local predictor as the model is set now: the user's
+        ``n_neighbors``, else the size a passing :meth:`local_check` chose, else
+        :data:`kriging.local.N_NEIGHBORS`."""
+        checked = getattr(self, "local_check_", None) or {}
+        chosen = checked.get("n_neighbors") if checked.get("agrees") else None
+        return int(self.n_neighbors or chosen or N_NEIGHBORS)
+
     def _build_local(self, n_neighbors: int | None = None):
         """The local predictor of each output group (see :class:`kriging.local.LocalPredictor`)
-        with ``n_neighbors`` sites per neighbourhood (default: ``self.n_neighbors``, else the
-        size :meth:`local_check` chose, else :data:`kriging.local.N_NEIGHBORS`):
+        with ``n_neighbors`` sites per neighbourhood (default :meth:`_local_size`):
         interpolating the exact predictor where there is a global solve; float32 correlations
         where their rounding stays below a quarter of what the check allows (in noise SDs,
         the smallest its predictive SD can be)."""
         n = self.n_features_in_
-        checked = getattr(self, "local_check_", None) or {}
-        size = n_neighbors or self.n_neighbors or checked.get("n_neighbors") or N_NEIGHBORS
+        size = n_neighbors or self._local_size()
         self.local_ = [
             LocalPredictor.build(self.corr, st.theta, st.eta, self.S_, self.F_, self.Y_[:, g], st.beta,
                                  scale=metric_scale(self.corr, st.theta, n),

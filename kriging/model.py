@@ -56,9 +56,10 @@ from scipy.linalg import solve_triangular
 
 from .correlation import CORRELATIONS, expand_theta
 from .crosscorr import CrossCorrelation, blas_single_thread
+from .errors import SingularMatrixError
 from .fitting import MAX_COND, FitStages
 from .likelihood import DEFAULT_NUGGET, gls_solve
-from .localcheck import N_CHECK
+from .localcheck import N_CHECK, still_valid
 from .localcheck import local_check as check_local
 from .regression import REGRESSIONS, evaluate_trend, get_trend, trend_name
 from .scaling import METHODS, PREDICT_EXACT_MAX, PREDICTORS, resolve_method, resolve_predictor
@@ -508,9 +509,11 @@ class Kriging(FitStages):
         if return_mse and self.predictor == "auto" and self.S_.shape[0] > PREDICT_EXACT_MAX:
             # the exact MSE costs m^2 per point (~10^8 at m = 10^4): the local one, an upper
             # bound (conditioning on fewer sites), with the exact mean
-            self._predict_local(X, np.empty_like(y), mse)
-            return_mse = False
-            keep_mse = mse
+            try:
+                self._predict_local(X, np.empty_like(y), mse)
+                return_mse, keep_mse = False, mse
+            except SingularMatrixError:
+                keep_mse = None     # no local model at this size: the exact MSE after all
         else:
             keep_mse = None
         if return_mse:
@@ -578,15 +581,19 @@ class Kriging(FitStages):
         """
         self._check_fitted()
         done = getattr(self, "local_check_", None)
-        if done is not None and done.get("n_points") == min(n_points, self.S_.shape[0]):
+        if still_valid(done, self, n_points):
             return done
         if self.gamma_ is None:
             raise ValueError("a model fitted with method='local' has no exact predictor to check against")
         self.local_check_ = check_local(self, n_points)
         return self.local_check_
 
-    def _predict_local(self, X, y, mse):
-        if getattr(self, "local_", None) is None:
+    def _predict_local(self, X, y, mse, rebuild: bool = True):
+        """The local predictor's normalised ``y`` (and ``mse``) at ``X``, in place; with
+        ``rebuild``, first (re)built at :meth:`_local_size` if it is missing or of another
+        size (without, as it is: the check evaluates the size it tries)."""
+        built = getattr(self, "local_", None)
+        if built is None or (rebuild and built[0].neighbors.shape[1] != min(self._local_size(), self.S_.shape[0])):
             self._build_local()
         Sx = (X - self.X_mean_) / self.X_std_
         f = self._design(Sx, X)

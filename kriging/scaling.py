@@ -43,8 +43,8 @@ DENSE_MEMORY = 2.0 * 2 ** 30
 PREDICT_EXACT_MAX = 4000
 #: The local predictor replaces the exact one ('auto') only where, on check points near the
 #: sites, their RMS difference is at most this fraction of the exact model's predictive SD of
-#: a new measurement (then the RMS prediction error grows by at most 3.1 %; see
-#: :mod:`kriging.localcheck`).
+#: a new measurement (squared prediction errors then grow by 6.25 % on average per point,
+#: ~3 % in RMS; see :mod:`kriging.localcheck`).
 LOCAL_TOLERANCE = 0.25
 
 

@@ -214,28 +214,33 @@ class ErrorModel:
 
     def prediction(self) -> dict:
         """How the kriging model predicts: ``predictor`` ('exact' or 'local') and ``sites``;
-        when its local predictor was checked against the exact one (large models), also
-        ``n_neighbors``, the check's largest ``ratio`` (RMS difference over the exact
-        predictor's predictive SD), its ``tolerance`` and ``agrees``."""
+        when its local predictor was checked against the exact one (large models), also the
+        ``n_neighbors`` checked last, the check's largest ``ratio`` (RMS difference over the
+        exact predictor's predictive SD; None if not finite or no local model could be
+        built), its ``tolerance`` and ``agrees``."""
         k = self.kriging
         info = {"predictor": k.predictor_, "sites": int(k.S_.shape[0])}
         check = getattr(k, "local_check_", None)
-        if check and check.get("ratio"):
-            info.update(n_neighbors=int(check["n_neighbors"]), ratio=float(max(check["ratio"])),
+        if check and check.get("tried"):
+            ratios = [r for r in (check.get("ratio") or []) if r is not None]
+            info.update(n_neighbors=int(check["tried"][-1][0]),
+                        ratio=max(ratios) if ratios and len(ratios) == len(check["ratio"]) else None,
                         tolerance=float(check["tolerance"]), agrees=bool(check["agrees"]))
         return info
 
     def prediction_text(self) -> str:
         """:meth:`prediction` as one line for reports."""
         p = self.prediction()
-        if "ratio" not in p:
+        if "agrees" not in p:
             return f"prediction: {p['predictor']} kriging predictor ({p['sites']:,} sites)"
+        by = "an unbounded part" if p["ratio"] is None else f"{p['ratio']:.2f}"
         if p["predictor"] == "local":
             return (f"prediction: local kriging, {p['n_neighbors']} of {p['sites']:,} sites per neighbourhood "
-                    f"(checked against the exact predictor: differs by {p['ratio']:.2f} of its predictive SD, "
+                    f"(checked against the exact predictor: differs by {by} of its predictive SD, "
                     f"limit {p['tolerance']:.2f})")
-        return (f"prediction: exact kriging predictor ({p['sites']:,} sites; the local one differed by "
-                f"{p['ratio']:.2f} of its predictive SD at {p['n_neighbors']} neighbours, limit {p['tolerance']:.2f})")
+        verdict = "agreed, but the exact one was asked for" if p["agrees"] else f"differed by {by} of its predictive SD"
+        return (f"prediction: exact kriging predictor ({p['sites']:,} sites; the local one, at "
+                f"{p['n_neighbors']} neighbours, {verdict}; limit {p['tolerance']:.2f})")
 
     def check_robot(self, robot: RobotModel) -> None:
         """Refuse a robot whose nominal geometry differs from the one the model was fitted for."""
