@@ -63,8 +63,9 @@ CELL_SIZE = 32
 #: Sites in each centre's neighbourhood.
 N_NEIGHBORS = 256
 #: Blend width as a fraction of the median distance between neighbouring centres (9,529-site
-#: model, 384 neighbours: 0.1 -> 0.05 took the models evaluated per point from 1.35 to 1.16,
-#: the difference from the exact predictor unchanged to 1 %).
+#: model, 384 neighbours: 0.1 -> 0.05 -> 0.02 took the models evaluated per point from 1.35
+#: to 1.16 to 1.06, the difference from the exact predictor unchanged to 1 %; the blend only
+#: has to make the prediction continuous).
 BLEND = 0.02
 #: Centres queried per point (all within ``delta`` of the nearest are blended).
 _QUERY = 4
