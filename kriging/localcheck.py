@@ -44,9 +44,10 @@ At ``n_points`` points near the data, half of each kind (seeded):
 
 New points of the same campaign (held-out rows) lie up to about one neighbour spacing from
 the nearest site; at the sites themselves both predictors agree (they interpolate the same
-values).  The check's largest ratio was within 10 % of the one on new points, either side:
-+5 % on UR10 Series A's held-out rows (9,529 sites, 256 neighbours), +8 % on Series C's
-(2,218 sites, 384), -5 to -10 % on new uniform points of a synthetic 3-D field
+values).  Against the ratio on new points, the check's largest ratio was +21 % on UR10
+Series A's held-out rows (9,529 sites, 256 neighbours: these rows repeat measured poses, so
+they are nearer the sites than a program's targets), +15 % on Series C's (2,218 random
+poses, 384 neighbours) and -3 to -24 % on new uniform points of a synthetic 3-D field
 (``tests/kriging/test_kriging_scaling.py``).
 
 The neighbourhood size

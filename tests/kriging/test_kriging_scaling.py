@@ -113,8 +113,9 @@ def test_local_check_picks_the_smallest_neighbourhood_within_the_gate(tmp_path, 
     ye, me = k.predict(Xc, return_mse=True)
     sd = np.sqrt(me + k.noise_variance_)
     np.testing.assert_allclose(np.sqrt(np.mean(((yl - ye) / sd) ** 2, axis=0)), ch["ratio"], rtol=1e-9)
-    # ... and stands for new points from the same distribution (measured: 1.04-1.13x on this
-    # and two measured data sets; the band allows the sampling error of 400 check points)
+    # ... and stands for new points from the same distribution (measured on this field and
+    # two measured data sets: new / check 0.8-1.3; the band allows the sampling error of 400
+    # check points)
     Xn = _data(2000, seed=10)[0]
     ye, me = k.predict(Xn, return_mse=True)
     k.predictor = "auto"
@@ -129,11 +130,20 @@ def test_local_check_picks_the_smallest_neighbourhood_within_the_gate(tmp_path, 
     monkeypatch.setattr(kscaling, "PREDICT_EXACT_MAX", 500)
     monkeypatch.setattr(kcheck, "NEIGHBOR_SIZES", (8, 12, 16, 24, 32))
     np.testing.assert_array_equal(k2.predict(Xn[:50]), k.predict(Xn[:50]))
+    # another size asked for: the stored check does not answer for it, and the predictor
+    # is rebuilt at that size
+    k.n_neighbors = 24
+    assert k.local_check()["requested"] == "24" and k.local_check_["tried"][0][0] == 24
+    k.predict(Xn[:5])
+    assert k.local_[0].neighbors.shape[1] == 24
+    k.n_neighbors = None
+    k.local_check_ = k.local_ = None
     # a gate no size can meet: the check gives up early and 'auto' stays exact
     monkeypatch.setattr(kcheck, "LOCAL_TOLERANCE", 1e-3)
     k.local_check_ = k.local_ = None
     assert k.predictor_ == "exact" and k.local_ is None
     assert not k.local_check_["agrees"] and len(k.local_check_["tried"]) == 1
+    assert k.local_check_["n_neighbors"] is None          # a failed check chooses no size
 
 
 def test_local_method_fits_without_a_global_solve(monkeypatch):

@@ -301,3 +301,30 @@ def test_a_description_calibrate_wrote_before_the_flag_is_a_calibration(cell, tm
     doc, _ = run_json("fit", cell["train"], "--robot", "kr500-3", "--tool", TOOL, "--corr", "gauss",
                       "-o", tmp_path / "k.npz")
     assert doc["kind"] == "kriging"
+
+
+def test_how_a_large_model_predicts_is_reported(monkeypatch):
+    # a model "large" enough for 'auto' to check its local predictor (small sizes, so that
+    # the first fails)
+    import kriging.localcheck as kcheck
+    import kriging.scaling as kscaling
+    from kriging import Kriging
+    monkeypatch.setattr(kscaling, "PREDICT_EXACT_MAX", 500)
+    monkeypatch.setattr(kcheck, "NEIGHBOR_SIZES", (8, 12, 16, 24, 32))
+    rng = np.random.default_rng(9)
+    X = rng.uniform(-1, 1, (1500, 3))
+    Y = np.column_stack([np.sin(2 * X[:, 0]) + 0.5 * X[:, 1] ** 2, np.cos(1.5 * X[:, 2]) * X[:, 0]])
+    Y += 0.02 * rng.standard_normal(Y.shape)
+    k = Kriging(corr="gauss", nugget="estimate", method="subset", subset_size=400).fit(X, Y)
+    em = ErrorModel.__new__(ErrorModel)          # only its kriging model is asked
+    em.kriging = k
+    p = em.prediction()
+    assert p["predictor"] == "local" and p["agrees"] and p["ratio"] <= p["tolerance"] == 0.25
+    assert em.prediction_text().startswith(f"prediction: local kriging, {p['n_neighbors']} of 1,500 sites")
+    k.predictor = "exact"
+    assert "agreed, but the exact one was asked for" in em.prediction_text()
+    k.predictor = "auto"
+    monkeypatch.setattr(kcheck, "LOCAL_TOLERANCE", 1e-3)
+    k.local_check_ = k.local_ = None
+    assert em.prediction()["predictor"] == "exact"
+    assert ", at 8 neighbours, differed by" in em.prediction_text()
