@@ -222,9 +222,8 @@ class ErrorModel:
         info = {"predictor": k.predictor_, "sites": int(k.S_.shape[0])}
         check = getattr(k, "local_check_", None)
         if check and check.get("tried"):
-            ratios = [r for r in (check.get("ratio") or []) if r is not None]
-            info.update(n_neighbors=int(check["tried"][-1][0]),
-                        ratio=max(ratios) if ratios and len(ratios) == len(check["ratio"]) else None,
+            size, worst = check["tried"][-1]       # the check's last size and its largest ratio
+            info.update(n_neighbors=int(size), ratio=worst,
                         tolerance=float(check["tolerance"]), agrees=bool(check["agrees"]))
         return info
 
